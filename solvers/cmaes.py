@@ -1,8 +1,16 @@
 """CMA-ES (pycma, the ``cma`` package) in the unit box, with optional IPOP restarts.
 
 The search runs in ``[0, 1]^dim``, mapped affinely onto the problem's bounds
-(the paper problem's box is ±3e-3, far from pycma's sigma scale), with pycma's
-``BoundTransform`` keeping every candidate inside ``[0, 1]``.
+(the paper problem's box is ±3e-3, far from pycma's sigma scale). Candidates
+are kept inside ``[0, 1]`` by pycma's ``BoundTransform`` transformation
+(identity inside, quadratic near the bounds, periodic beyond), applied here to the
+whole population at once: pycma applies it one candidate at a time, which cost
+about 0.3 ms per generation, a tenth of a generation's evaluations on
+``paper-6dof``. The strategy itself runs unbounded, in the genotype, with what
+``BoundTransform`` would have set (initial mean ``inverse(x0)``, ``maxstd`` a
+third of the range); the candidates are the same as pycma's own bound handling
+gives (tests/test_cmaes.py compares them) except where candidates coincide on
+a bound, where pycma looks the genotype up by phenotype and we need not.
 
 pycma draws its samples from numpy's *global* RNG and reseeds it
 (``np.random.seed(opts['seed'])``) when a strategy is made. The solver passes a
@@ -47,18 +55,21 @@ def cmaes(problem, rng, sigma0=0.3, population=None, restarts=0):
     try:
         import cma  # inside the guard: nothing pycma does to np.random may leak
 
+        box = cma.BoundTransform([0.0, 1.0]).bounds_tf
+        box.initialize(dim)
         for restart in range(restarts + 1):
             x0 = rng.uniform(0.0, 1.0, dim)
             options = {
-                "bounds": [0.0, 1.0], "BoundaryHandler": cma.BoundTransform, "popsize": popsize,
+                "maxstd": np.full(dim, 1 / 3),  # BoundTransform's default: maxstd_boundrange 1/3 of [0, 1]
+                "popsize": popsize,
                 "seed": int(rng.integers(1, _SEED_HIGH)), "maxiter": math.inf, "maxfevals": math.inf,
                 "verbose": -9, "verb_log": 0, "verb_disp": 0, "verb_time": False,
             }
-            es = cma.CMAEvolutionStrategy(x0, sigma0, options)
+            es = cma.CMAEvolutionStrategy(np.asarray(box.inverse(x0)), sigma0, options)
             while not es.stop():
                 candidates = es.ask()
-                U = np.asarray(candidates, dtype=float)
-                # BoundTransform returns points in [0, 1] (``clipped`` in the history
+                U = into_box(np.asarray(candidates, dtype=float), box)
+                # The transform returns points in [0, 1] (``clipped`` in the history
                 # counts any coordinate that was not: 0 in every run we know of); the
                 # clip is a last resort, and also removes the rounding of the affine map
                 # (lower + 1.0 * span may pass upper by an ulp).
@@ -70,3 +81,24 @@ def cmaes(problem, rng, sigma0=0.3, population=None, restarts=0):
             popsize *= 2
     finally:
         np.random.set_state(saved)
+
+
+def into_box(G: np.ndarray, box) -> np.ndarray:
+    """pycma's ``BoxConstraintsLinQuadTransformation`` (``box``) applied to every
+    row of G: the same float operations in the same order, on the whole array."""
+    y = np.array(G, dtype=float)
+    lb, ub, al, au = (np.broadcast_to(a, y.shape) for a in (box._lb, box._ub, box._al, box._au))
+    idx = (y < lb - 2 * al - (ub - lb) / 2.0) | (y > ub + 2 * au + (ub - lb) / 2.0)
+    if idx.any():  # shift by whole periods into [lb - 2 al - (ub - lb) / 2, ...)
+        r = 2 * (ub[idx] - lb[idx] + al[idx] + au[idx])
+        s = lb[idx] - 2 * al[idx] - (ub[idx] - lb[idx]) / 2.0
+        y[idx] -= r * ((y[idx] - s) // r)
+    idx = y > ub + au  # mirror
+    y[idx] -= 2 * (y[idx] - ub[idx] - au[idx])
+    idx = y < lb - al
+    y[idx] += 2 * (lb[idx] - al[idx] - y[idx])
+    idx = y < lb + al  # quadratic margins
+    y[idx] = lb[idx] + (y[idx] - (lb[idx] - al[idx])) ** 2 / 4 / al[idx]
+    idx = y > ub - au
+    y[idx] = ub[idx] - (y[idx] - (ub[idx] + au[idx])) ** 2 / 4 / au[idx]
+    return y

@@ -7,7 +7,7 @@ records it); the gradient comes from the symbolic objective by reverse-mode AD
 and is charged to the budget as ``gradient_cost`` evaluations; an exact Hessian
 (``hessian='exact'``) is charged as ``dim * gradient_cost``. Starts are drawn
 uniformly in the box from ``rng`` until the budget is spent. See
-docs/solvers-ipopt.md.
+docs/solvers.md.
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ class _Run:
     """State shared by the callbacks of one ``ipopt`` run: the budget, the
     scaling, the symbolic derivatives and what stopped the current start."""
 
-    def __init__(self, problem, hessian: str, gradient_cost: int):
+    def __init__(self, problem, hessian: str, gradient_cost: int, stall_iter: int):
         objective = getattr(problem.problem, "casadi_objective", None)
         if not isinstance(objective, ca.Function):
             raise SolverError("ipopt needs a problem with a symbolic (CasADi) objective: "
@@ -72,6 +72,7 @@ class _Run:
         self.problem, self.dim = problem, d
         self.lower, self.scale = np.array(problem.lower), np.array(problem.upper) - np.array(problem.lower)
         self.gradient_cost = gradient_cost
+        self.stall_iter = stall_iter
         self.hessian_cost = d * gradient_cost
         self.gradient = _gradient_function(objective)
         if hessian == "exact":
@@ -83,8 +84,11 @@ class _Run:
 
     def new_start(self):
         self.values, self.gradients, self.hessians = {}, {}, {}
+        self.keys = {}  # z (a tuple) -> key of x: IPOPT asks for the same z many times
         self.stop = False  # set when the budget is spent (or a callback failed): IPOPT must stop
         self.error = None
+        self.stalled = False  # set when the iterate stopped moving: the start ends
+        self.still, self.last_nfev = 0, -1
 
     def point(self, z) -> tuple[bytes, np.ndarray]:
         """(cache key, x) of IPOPT's z."""
@@ -99,7 +103,12 @@ class _Run:
         is spent (or anything failed) only ``fail`` (NaN), so IPOPT ends quickly."""
         if self.stop:
             return fail
-        key, x = self.point(z)
+        values = z.nonzeros()  # z is a DM; a tuple of its floats is the cheapest key
+        key = self.keys.get(zkey := tuple(values))
+        if key in cache:
+            return cache[key]
+        key, x = self.point(values)
+        self.keys[zkey] = key
         if key not in cache:
             try:
                 cache[key] = compute(x)
@@ -227,7 +236,9 @@ class _Objective(ca.Callback):
 class _Iterations(ca.Callback):
     """IPOPT's iteration callback: one history row per IPOPT iteration, written
     live (so nfev and best are those at that iteration); returns 1 (stop) once
-    the budget is spent."""
+    the budget is spent, or once ``stall_iter`` iterations in a row evaluated no
+    new point (IPOPT's line search then cycles through cached points until
+    ``max_iter``, which costs time and no budget)."""
 
     def __init__(self, run: _Run):
         ca.Callback.__init__(self)
@@ -260,24 +271,31 @@ class _Iterations(ca.Callback):
             self.rows.append(run.problem.iterations[-1])
         except BaseException as exc:
             run.stop, run.error = True, run.error or exc
-        return [1 if run.stop else 0]
+        if run.problem.nfev == run.last_nfev:
+            run.still += 1
+            run.stalled = run.still >= run.stall_iter
+        else:
+            run.still, run.last_nfev = 0, run.problem.nfev
+        return [1 if run.stop or run.stalled else 0]
 
 
 @register_solver(
     "ipopt",
     description="IPOPT (CasADi) with exact AD gradients, scaled to the unit box, multi-start",
     limits={"max_iter": (1, None), "tol": (1e-16, 1.0), "hessian": ("limited-memory", "exact"),
-            "gradient_cost": (0, None)},
+            "gradient_cost": (0, None), "stall_iter": (1, None)},
 )
-def ipopt(problem, rng, max_iter=200, tol=1e-10, hessian="limited-memory", gradient_cost=4):
+def ipopt(problem, rng, max_iter=200, tol=1e-10, hessian="limited-memory", gradient_cost=4, stall_iter=5):
     """Multi-start IPOPT on the problem's CasADi objective, in the unit box.
 
     ``max_iter`` and ``tol`` are IPOPT's, per start. ``hessian``: 'limited-memory'
     (L-BFGS from the gradients, the default) or 'exact' (AD through the symbolic
     objective; slow on the planning problems). ``gradient_cost``: evaluations
     charged per gradient (an exact Hessian costs dim * gradient_cost).
+    ``stall_iter``: a start also ends after this many IPOPT iterations in a row
+    that evaluated no new point (the iterate has stopped moving).
     """
-    run = _Run(problem, hessian, gradient_cost)
+    run = _Run(problem, hessian, gradient_cost, stall_iter)
     objective, iterations = _Objective(run), _Iterations(run)
     z = ca.MX.sym("z", problem.dim)
     solver = ca.nlpsol("ipopt_multistart", "ipopt", {"x": z, "f": objective(z)}, {
@@ -300,7 +318,8 @@ def ipopt(problem, rng, max_iter=200, tol=1e-10, hessian="limited-memory", gradi
             raise run.error  # a real failure inside a callback (IPOPT itself only saw NaN)
         spent = run.error is not None or problem.remaining <= 0
         if iterations.rows:  # IPOPT's own status is meaningless once the callbacks return NaN
-            iterations.rows[-1]["status"] = "budget spent" if spent else stats.get("return_status", "")
+            iterations.rows[-1]["status"] = ("budget spent" if spent else "stalled" if run.stalled
+                                             else stats.get("return_status", ""))
         if spent:  # IPOPT swallowed it (or the budget ran out exactly): tell the framework
             raise BudgetExhausted
         if problem.nfev == before:

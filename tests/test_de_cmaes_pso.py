@@ -141,6 +141,55 @@ def test_cmaes_run_does_not_depend_on_global_state(sphere):
     _same_run(a, b)
 
 
+def test_cmaes_box_transform_is_pycmas_on_every_row():
+    import cma
+
+    from sbms_solvers.cmaes import into_box
+
+    box = cma.BoundTransform([0.0, 1.0]).bounds_tf
+    box.initialize(6)
+    rng = np.random.default_rng(4)
+    G = np.concatenate([rng.normal(0.5, 3.0, (300, 6)),  # every branch: shift, mirror, margins
+                        [[0.0, 1.0, -0.05, 1.05, 0.5, 7.3]]])
+    assert np.array_equal(into_box(G, box), np.array([box(g.copy()) for g in G]))
+    assert np.all((into_box(G, box) >= 0.0) & (into_box(G, box) <= 1.0))
+
+
+class Recorded(Watched):
+    def __init__(self):
+        super().__init__()
+        self.X = []
+
+    def evaluate(self, X):
+        self.X.append(np.array(X))
+        return super().evaluate(X)
+
+
+def test_cmaes_candidates_are_those_of_pycmas_own_bound_handling():
+    """The population-wide transform changes the speed, not the search: pycma with
+    ``BoundTransform`` (one candidate at a time) asks for the same points."""
+    import math
+
+    import cma
+
+    problem = Recorded()
+    minimize(problem, "cmaes", budget=1100, seed=9)
+    rng = np.random.default_rng(9)  # the solver's draws, in its order
+    x0, seed = rng.uniform(0.0, 1.0, problem.dim), int(rng.integers(1, 2**31 - 1))
+    es = cma.CMAEvolutionStrategy(x0, 0.3, {
+        "bounds": [0.0, 1.0], "BoundaryHandler": cma.BoundTransform, "popsize": 8, "seed": seed,
+        "maxiter": math.inf, "maxfevals": math.inf, "verbose": -9, "verb_log": 0, "verb_disp": 0})
+    saved = np.random.get_state()
+    try:
+        for X in problem.X[:100]:
+            U = np.asarray(es.ask())
+            span = problem.upper - problem.lower
+            assert np.array_equal(X, np.clip(problem.lower + U * span, problem.lower, problem.upper))
+            es.tell(list(U), np.sum(((X - problem.target) / problem.span) ** 2, axis=1).tolist())
+    finally:
+        np.random.set_state(saved)
+
+
 def test_cmaes_ipop_restarts_double_the_population():
     r = minimize(Flat(), "cmaes", budget=5000, seed=0, restarts=3)
     it = r.history["iterations"]

@@ -30,6 +30,27 @@ def test_evaluate_numba(benchmark, problem, batch, accuracy):
 
 
 @pytest.mark.benchmark(group="batch")
+def test_evaluate_scalar_kernel(benchmark, problem, batch):
+    """Ours with the fused kernel that takes one individual at a time (no SIMD
+    across individuals): the vectorised kernel's own baseline."""
+    from sbms_bench.kernels import _load_numba, fused_source
+
+    kernel = _load_numba(fused_source(problem.robot, problem.traj, problem.scheme, problem.steps))
+    nodes, q0 = problem.nodes, np.asarray(problem.spec.q0, dtype=float)
+
+    def run():
+        b, psif, phif = problem.split(problem.check(batch))
+        q = np.empty((len(batch), 4))
+        kernel(np.ascontiguousarray(b), np.ascontiguousarray(psif), nodes, q0, q)
+        return problem.score(q, b, psif, phif)["objective"]
+
+    run()  # JIT / cache warm-up
+    f = benchmark.pedantic(run, rounds=25, iterations=1, warmup_rounds=1)
+    np.testing.assert_array_equal(f, problem.evaluate(batch))  # bitwise: same arithmetic
+    record(benchmark, "scalar", f"ours: evaluate with the scalar fused kernel ({problem.steps} steps)", POP)
+
+
+@pytest.mark.benchmark(group="batch")
 def test_evaluate_numpy(benchmark, problem, problem_numpy, batch):
     assert problem_numpy.kernel.backend == "numpy"
     f = benchmark.pedantic(problem_numpy.evaluate, args=(batch,), rounds=15, iterations=1, warmup_rounds=1)

@@ -101,22 +101,26 @@ class RateKernel:
         return out
 
 
-# sin and cos of a small increment by Taylor series (|x| <= 0.3: truncation below
-# 3e-17), libm beyond: libm trig was ~60 % of the kernel.
-_SMALL_SINCOS = '''
+# sin and cos of a small increment by Taylor series (|x| <= TAYLOR_LIMIT: truncation
+# below 3e-17), libm beyond: libm trig was ~60 % of the kernel.
+TAYLOR_LIMIT = 0.3
+_SINCOS = f"""
 @njit(inline="always")
-def _sincos_small(x):
-    if abs(x) > 0.3:
-        return math.sin(x), math.cos(x)
+def _sincos_taylor(x):
     x2 = x * x
     s = x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362880.0
         + x2 * (-1.0 / 39916800.0))))))
     c = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0 + x2 * (-1.0 / 3628800.0
         + x2 / 479001600.0)))))
     return s, c
-'''
 
 
+@njit(inline="always")
+def _sincos_small(x):
+    if abs(x) > {TAYLOR_LIMIT!r}:
+        return math.sin(x), math.cos(x)
+    return _sincos_taylor(x)
+"""
 def step_function(scheme: str, h: float) -> ca.Function:
     """SX function (q[4], omega at the m nodes of one step [3m]) -> q after the step."""
     from .attitude import SCHEMES, magnus_rotation
@@ -163,50 +167,85 @@ def rate_from_trig_function(robot: Robot, traj: SinePolynomial) -> ca.Function:
 # angle addition from the previous node in between (rounding grows by ~1 ulp per
 # node, so at most ~3 * ANCHOR_EVERY ulp).
 ANCHOR_EVERY = 8
+# Individuals per block of the vectorised kernel (a multiple of the SIMD width).
+LANES = 8
+_TRIG_STATE = ("sp", "cp", "pp", "ang", "sq", "cq")
+
+
+class _Parts:
+    """The traced pieces of the fused kernels, as scalar statement generators."""
+
+    def __init__(self, robot: Robot, traj: SinePolynomial, scheme: str, steps: int):
+        from .attitude import SCHEMES
+
+        self.n, self.m = robot.n, len(SCHEMES[scheme])
+        self.coef_fn, self.phase_fn = coefficient_function(traj), phase_function(traj)
+        self.rate_fn = rate_from_trig_function(robot, traj)
+        self.step_fn = step_function(scheme, traj.tf / steps)
+        self.amp = [float(a) for a in traj.amplitude]
+        self.off = [float(c) + link.theta for c, link in zip(traj.centre, robot.links)]
+        self.coefs = [f"c{k}" for k in range(5 * self.n)]
+        self.psi, self.dpsi = [f"psi{i}" for i in range(self.n)], [f"dpsi{i}" for i in range(self.n)]
+
+    def head(self, coefs: list[str]) -> list[str]:
+        n = self.n
+        return codegen.scalar_block(self.coef_fn, [[f"B[i, {k}]" for k in range(2 * n)],
+                                                   [f"PSIF[i, {k}]" for k in range(n)]], [coefs], "h_")
+
+    def phase(self, j: int, prefix: str) -> list[str]:
+        return codegen.scalar_block(self.phase_fn, [self.coefs, [f"S[base + {j}]"]], [self.psi, self.dpsi], prefix)
+
+    def exact_trig(self, i: int) -> list[str]:
+        return [f"sp{i} = math.sin(psi{i})", f"cp{i} = math.cos(psi{i})",
+                f"ang{i} = {self.amp[i]!r} * sp{i} + {self.off[i]!r}", f"sq{i} = math.sin(ang{i})",
+                f"cq{i} = math.cos(ang{i})"]
+
+    def step_trig(self, i: int, sincos: str, track: bool) -> list[str]:
+        """Angle addition from the previous node; ``track`` keeps the largest
+        increment in ``mx`` (the vectorised kernel has no libm fallback)."""
+        lines = []
+        for d, (s, c), new in ((f"psi{i} - pp{i}", (f"sp{i}", f"cp{i}"), None),
+                               (f"qn - ang{i}", (f"sq{i}", f"cq{i}"), f"{self.amp[i]!r} * sp{i} + {self.off[i]!r}")):
+            if new:
+                lines.append(f"qn = {new}")
+            lines.append(f"d = {d}")
+            if track:
+                lines.append("mx = max(mx, abs(d))")
+            lines += [f"ds, dc = {sincos}(d)", f"{s}, {c} = {s} * dc + {c} * ds, {c} * dc - {s} * ds"]
+        return lines + [f"ang{i} = qn", f"pp{i} = psi{i}"]
+
+    def rate(self, j: int, outputs: list[str]) -> list[str]:
+        n = self.n
+        return codegen.scalar_block(self.rate_fn, [[f"cp{i}" for i in range(n)], self.dpsi,
+                                                   [f"cq{i}" for i in range(n)], [f"sq{i}" for i in range(n)]],
+                                    [outputs], f"r{j}_")
+
+    def step(self, q: list[str], w: list[str], out: list[str]) -> list[str]:
+        return codegen.scalar_block(self.step_fn, [q, w], [out], "s_")
 
 
 def fused_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> str:
     """Numba kernel (B, PSIF, S, q0, out): the final base quaternion of every
-    individual, trajectory + base rate + Magnus steps in one loop."""
-    from .attitude import SCHEMES
-
-    n, m = robot.n, len(SCHEMES[scheme])
-    coef_fn, phase_fn = coefficient_function(traj), phase_function(traj)
-    rate_fn = rate_from_trig_function(robot, traj)
-    step_fn = step_function(scheme, traj.tf / steps)
-    amp = [float(a) for a in traj.amplitude]
-    off = [float(c) + link.theta for c, link in zip(traj.centre, robot.links)]
-    coefs = [f"c{k}" for k in range(5 * n)]
-    head = codegen.scalar_block(coef_fn, [[f"B[i, {k}]" for k in range(2 * n)], [f"PSIF[i, {k}]" for k in range(n)]],
-                                [coefs], "h_")
-    head += [f"{v}{i} = 0.0" for i in range(n) for v in ("sp", "cp", "pp", "ang", "sq", "cq")]
+    individual, trajectory + base rate + Magnus steps in one loop, one individual
+    at a time, libm wherever an increment is too large for the Taylor series."""
+    p = _Parts(robot, traj, scheme, steps)
+    n, m = p.n, p.m
+    head = p.head(p.coefs) + [f"{v}{i} = 0.0" for i in range(n) for v in _TRIG_STATE]
     body: list[str] = [f"exact = st % {ANCHOR_EVERY} == 0"]
     for j in range(m):
-        psi, dpsi = [f"psi{i}" for i in range(n)], [f"dpsi{i}" for i in range(n)]
-        body += codegen.scalar_block(phase_fn, [coefs, [f"S[base + {j}]"]], [psi, dpsi], f"p{j}_")
+        body += p.phase(j, f"p{j}_")
         for i in range(n):
-            exact = [f"sp{i} = math.sin(psi{i})", f"cp{i} = math.cos(psi{i})",
-                     f"ang{i} = {amp[i]!r} * sp{i} + {off[i]!r}", f"sq{i} = math.sin(ang{i})",
-                     f"cq{i} = math.cos(ang{i})"]
-            step = [f"ds, dc = _sincos_small(psi{i} - pp{i})",
-                    f"sp{i}, cp{i} = sp{i} * dc + cp{i} * ds, cp{i} * dc - sp{i} * ds",
-                    f"qn = {amp[i]!r} * sp{i} + {off[i]!r}",
-                    f"ds, dc = _sincos_small(qn - ang{i})",
-                    f"sq{i}, cq{i} = sq{i} * dc + cq{i} * ds, cq{i} * dc - sq{i} * ds",
-                    f"ang{i} = qn"]
+            step = p.step_trig(i, "_sincos_small", track=False)
             if j == 0:
-                body += ["if exact:"] + [f"    {x}" for x in exact] + ["else:"] + [f"    {x}" for x in step]
+                body += ["if exact:"] + [f"    {x}" for x in p.exact_trig(i) + [f"pp{i} = psi{i}"]]
+                body += ["else:"] + [f"    {x}" for x in step]
             else:
                 body += step
-            body.append(f"pp{i} = psi{i}")
-        body += codegen.scalar_block(rate_fn, [[f"cp{i}" for i in range(n)], dpsi, [f"cq{i}" for i in range(n)],
-                                               [f"sq{i}" for i in range(n)]],
-                                     [[f"w{j}_{k}" for k in range(3)]], f"r{j}_")
+        body += p.rate(j, [f"w{j}_{k}" for k in range(3)])
     qs = ["qw", "qx", "qy", "qz"]
-    body += codegen.scalar_block(step_fn, [qs, [f"w{j}_{k}" for j in range(m) for k in range(3)]],
-                                 [[f"n{k}" for k in range(4)]], "s_")
+    body += p.step(qs, [f"w{j}_{k}" for j in range(m) for k in range(3)], [f"n{k}" for k in range(4)])
     body += [f"{qs[k]} = n{k}" for k in range(4)]
-    lines = ["import math", "from numba import njit", _SMALL_SINCOS, "",
+    lines = ["import math", "from numba import njit", _SINCOS, "",
              "@njit(cache=True, fastmath=False)", "def kernel(B, PSIF, S, q0, out):",
              f"    nsteps = S.shape[0] // {m}",
              "    for i in range(B.shape[0]):"]
@@ -218,19 +257,90 @@ def fused_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) ->
     return "\n".join(lines) + "\n"
 
 
+def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> str:
+    """Numba kernel (B, PSIF, S, q0, out, largest): as :func:`fused_source`, but
+    ``LANES`` individuals advance together, step by step, so that LLVM vectorises
+    the node work across individuals (SIMD). Per step: exact trig at anchors (a
+    scalar pass that resets the trig state, so the angle addition after it adds
+    exactly zero), the nodes' phases, trig and base rates (the vectorised loop:
+    no calls, no branches; ``error_model='numpy'`` drops numba's zero-division
+    branches, which would stop the vectoriser), then the Magnus step (a scalar
+    pass: it calls libm). ``largest[i]`` is the largest trig increment of row i:
+    where it exceeds TAYLOR_LIMIT the row must be recomputed by the scalar kernel.
+    The results are bitwise those of :func:`fused_source` everywhere else."""
+    p = _Parts(robot, traj, scheme, steps)
+    n, m = p.n, p.m
+    qs = ["qw", "qx", "qy", "qz"]
+    trig = [f"{v}{i}" for i in range(n) for v in _TRIG_STATE]
+    rates = [f"w{j}_{k}" for j in range(m) for k in range(3)]
+    slot = {v: k for k, v in enumerate(p.coefs + trig + qs + ["mx"] + rates)}
+
+    def z(v):  # the lane's copy of state variable v; constant offsets keep the accesses affine
+        return f"Z[{slot[v] * LANES} + l]"
+
+    load = [f"{c} = {z(c)}" for c in p.coefs]
+    init = p.head([z(c) for c in p.coefs]) + [f"{z(q)} = q0[{k}]" for k, q in enumerate(qs)] + [f"{z('mx')} = 0.0"]
+    anchor = load + p.phase(0, "a_")
+    for i in range(n):
+        anchor += p.exact_trig(i) + [f"{z(v)} = {v}" for v in (f"sp{i}", f"cp{i}", f"ang{i}", f"sq{i}", f"cq{i}")]
+        anchor.append(f"{z(f'pp{i}')} = psi{i}")
+    nodes = load + [f"{v} = {z(v)}" for v in trig + ["mx"]]
+    for j in range(m):
+        nodes += p.phase(j, f"p{j}_")
+        for i in range(n):
+            nodes += p.step_trig(i, "_sincos_taylor", track=True)
+        nodes += p.rate(j, [z(f"w{j}_{k}") for k in range(3)])
+    nodes += [f"{z(v)} = {v}" for v in trig + ["mx"]]
+    step = p.step([z(q) for q in qs], [z(w) for w in rates], [f"n{k}" for k in range(4)])
+    step += [f"{z(q)} = n{k}" for k, q in enumerate(qs)]
+
+    def loop(indent: str, lines: list[str]) -> list[str]:
+        return [f"{indent}for l in range(lanes):", f"{indent}    i = blk + l"] + [f"{indent}    {x}" for x in lines]
+
+    src = ["import math", "import numpy as np", "from numba import njit", _SINCOS, "",
+           '@njit(cache=True, fastmath=False, error_model="numpy")',
+           "def kernel(B, PSIF, S, q0, out, largest):",
+           f"    nsteps = S.shape[0] // {m}",
+           f"    Z = np.empty({len(slot) * LANES})",
+           f"    for blk in range(0, B.shape[0], {LANES}):",
+           f"        lanes = min({LANES}, B.shape[0] - blk)"]
+    src += loop("        ", init)
+    src += ["        for st in range(nsteps):", f"            base = st * {m}",
+            f"            if st % {ANCHOR_EVERY} == 0:"]
+    src += loop("                ", anchor) + loop("            ", nodes) + loop("            ", step)
+    src += loop("        ", [f"out[i, {k}] = {z(q)}" for k, q in enumerate(qs)] + [f"largest[i] = {z('mx')}"])
+    return "\n".join(src) + "\n"
+
+
 class AttitudeKernel:
-    """Final base quaternions for a batch, fully compiled: (B, PSIF) -> (pop, 4)."""
+    """Final base quaternions for a batch, fully compiled: (B, PSIF) -> (pop, 4).
+
+    The vectorised kernel does the work; rows whose trig increments are too large
+    for its Taylor series (only with very coarse steps) are redone by the scalar
+    kernel, compiled on first need."""
 
     def __init__(self, robot: Robot, traj: SinePolynomial, scheme: str, steps: int):
         from .attitude import nodes
 
         self.nodes = np.ascontiguousarray(nodes(scheme, steps))
-        self._kernel = _load_numba(fused_source(robot, traj, scheme, steps))
+        self._task = (robot, traj, scheme, steps)
+        self._kernel = _load_numba(lane_source(*self._task))
+        self._scalar = None
+        self.fallback_rows = 0  # rows redone by the scalar kernel so far
 
     def __call__(self, b: np.ndarray, psif: np.ndarray, q0) -> np.ndarray:
-        out = np.empty((b.shape[0], 4))
-        self._kernel(np.ascontiguousarray(b, dtype=float), np.ascontiguousarray(psif, dtype=float), self.nodes,
-                     np.asarray(q0, dtype=float), out)
+        b, psif = np.ascontiguousarray(b, dtype=float), np.ascontiguousarray(psif, dtype=float)
+        q0 = np.asarray(q0, dtype=float)
+        out, largest = np.empty((b.shape[0], 4)), np.empty(b.shape[0])
+        self._kernel(b, psif, self.nodes, q0, out, largest)
+        redo = np.flatnonzero(~(largest <= TAYLOR_LIMIT))  # NaN too
+        if redo.size:
+            if self._scalar is None:
+                self._scalar = _load_numba(fused_source(*self._task))
+            part = np.empty((redo.size, 4))
+            self._scalar(np.ascontiguousarray(b[redo]), np.ascontiguousarray(psif[redo]), self.nodes, q0, part)
+            out[redo] = part
+            self.fallback_rows += redo.size
         return out
 
 

@@ -69,3 +69,25 @@ def test_simulate_agrees_with_evaluate(paper, rng):
     q_end = frame[["qw", "qx", "qy", "qz"]].to_numpy()[-1]
     assert angle_between(q_end, full["quaternion"][0]) < 1e-6
     np.testing.assert_allclose(frame[["ee_x", "ee_y", "ee_z"]].to_numpy()[-1], full["ee"][0], atol=1e-5)
+
+
+def test_vectorised_kernel_is_the_scalar_kernel_and_falls_back_on_large_increments(paper, rng):
+    """At 160 steps some rows' trig increments pass the Taylor limit: exactly those
+    are redone by the scalar kernel; every other row is already bitwise its result."""
+    from sbms_bench.kernels import TAYLOR_LIMIT, AttitudeKernel, _load_numba, fused_source, lane_source
+
+    steps = 160
+    X = rng.uniform(paper.lower, paper.upper, (13, paper.dim))  # a full block of 8 and a partial one
+    b, psif, _ = (np.ascontiguousarray(a) for a in paper.split(paper.check(X)))
+    q0 = np.asarray(paper.spec.q0, dtype=float)
+    kernel = AttitudeKernel(paper.robot, paper.traj, paper.scheme, steps)
+    lanes, largest = np.empty((13, 4)), np.empty(13)
+    _load_numba(lane_source(paper.robot, paper.traj, paper.scheme, steps))(b, psif, kernel.nodes, q0, lanes, largest)
+    scalar = np.empty((13, 4))
+    _load_numba(fused_source(paper.robot, paper.traj, paper.scheme, steps))(b, psif, kernel.nodes, q0, scalar)
+    big = largest > TAYLOR_LIMIT
+    assert 0 < big.sum() < 13
+    assert np.array_equal(lanes[~big], scalar[~big])
+    q = kernel(b, psif, q0)
+    assert kernel.fallback_rows == big.sum()
+    assert np.array_equal(q, scalar)

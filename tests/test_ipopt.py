@@ -51,7 +51,7 @@ def _symbolic(problem, X):
 
 def _unit_box_gradient(problem, z):
     """The solver's own gradient (unit-box scaled) at z, and the point x."""
-    run = _Run(Budget(problem, 10**9), "limited-memory", 4)
+    run = _Run(Budget(problem, 10**9), "limited-memory", 4, 5)
     _, x = run.point(z)
     return run.grad(x)
 
@@ -183,7 +183,7 @@ def test_problem_without_symbolic_form_is_refused():
 
 
 @pytest.mark.parametrize("bad", [{"hessian": "bfgs"}, {"gradient_cost": -1}, {"max_iter": 0}, {"tol": 0.0},
-                                 {"max_itr": 10}])
+                                 {"max_itr": 10}, {"stall_iter": 0}])
 def test_bad_hyperparameters(bad):
     with pytest.raises(SolverError):
         minimize(sbms_bench.get_problem("sphere", dim=2), "ipopt", budget=10, **bad)
@@ -202,3 +202,19 @@ def test_paper_small_budget_improves(paper):
     assert np.all(r.x >= paper.lower) and np.all(r.x <= paper.upper)
     np.testing.assert_allclose(paper.evaluate(r.x[None])[0], r.fun, rtol=0, atol=0)
     assert r.history["iterations"]["ipopt_iter"].max() > 5
+
+
+
+def test_a_start_ends_when_the_iterate_stops_moving(paper):
+    """On paper-6dof (seed 3) IPOPT's first start reaches the integration's noise
+    floor and then cycles through cached points until max_iter; stall_iter ends it."""
+    r = minimize(paper, "ipopt", budget=700, seed=3)
+    it = r.history["iterations"]
+    first = it[it["start"] == 1]
+    assert first["status"].iloc[-1] == "stalled"
+    nfev = first["nfev"].to_numpy()
+    assert np.all(nfev[-6:] == nfev[-1]) and nfev[-7] < nfev[-1]  # 5 iterations with no new point, then stop
+    patient = minimize(paper, "ipopt", budget=700, seed=3, stall_iter=10**6)
+    it = patient.history["iterations"]
+    assert len(it[it["start"] == 1]) == 201  # max_iter 200, plus iteration 0
+    assert it[it["start"] == 1]["status"].iloc[-1] == "Maximum_Iterations_Exceeded"

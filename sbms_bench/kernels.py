@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -120,7 +121,18 @@ def _sincos_small(x):
     if abs(x) > {TAYLOR_LIMIT!r}:
         return math.sin(x), math.cos(x)
     return _sincos_taylor(x)
+
+
+@njit(inline="always")
+def _sin_small(x):
+    return _sincos_small(x)[0]
+
+
+@njit(inline="always")
+def _cos_small(x):
+    return _sincos_small(x)[1]
 """
+_TRIG_CALL = re.compile(r"^(\w+) = math\.(sin|cos)\((\w+)\)$")
 def step_function(scheme: str, h: float) -> ca.Function:
     """SX function (q[4], omega at the m nodes of one step [3m]) -> q after the step."""
     from .attitude import SCHEMES, magnus_rotation
@@ -165,8 +177,9 @@ def rate_from_trig_function(robot: Robot, traj: SinePolynomial) -> ca.Function:
 
 # Trig along the node grid: exact at the first node of every ANCHOR_EVERY-th step,
 # angle addition from the previous node in between (rounding grows by ~1 ulp per
-# node, so at most ~3 * ANCHOR_EVERY ulp).
-ANCHOR_EVERY = 8
+# node, so at most ~3 * ANCHOR_EVERY ulp: the final attitude moves by ~1e-15 rad
+# between 8 and 32).
+ANCHOR_EVERY = 32
 # Individuals per block of the vectorised kernel (a multiple of the SIMD width).
 LANES = 8
 _TRIG_STATE = ("sp", "cp", "pp", "ang", "sq", "cq")
@@ -220,8 +233,22 @@ class _Parts:
                                                    [f"cq{i}" for i in range(n)], [f"sq{i}" for i in range(n)]],
                                     [outputs], f"r{j}_")
 
-    def step(self, q: list[str], w: list[str], out: list[str]) -> list[str]:
-        return codegen.scalar_block(self.step_fn, [q, w], [out], "s_")
+    def step(self, q: list[str], w: list[str], out: list[str], track: bool) -> list[str]:
+        """The Magnus step. Its half-angle sine and cosine are small-angle too
+        (|theta| / 2 is about 0.03 at the default steps): the Taylor series, with
+        libm above TAYLOR_LIMIT (scalar kernel) or the argument tracked in ``mx``."""
+        lines = []
+        for line in codegen.scalar_block(self.step_fn, [q, w], [out], "s_"):
+            call = _TRIG_CALL.match(line)
+            if call is None:
+                lines.append(line)
+            elif track:
+                res, fn, arg = call.groups()
+                lines += [f"mx = max(mx, abs({arg}))", f"{res} = _sincos_taylor({arg})[{int(fn == 'cos')}]"]
+            else:
+                res, fn, arg = call.groups()
+                lines.append(f"{res} = _{fn}_small({arg})")
+        return lines
 
 
 def fused_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> str:
@@ -243,7 +270,7 @@ def fused_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) ->
                 body += step
         body += p.rate(j, [f"w{j}_{k}" for k in range(3)])
     qs = ["qw", "qx", "qy", "qz"]
-    body += p.step(qs, [f"w{j}_{k}" for j in range(m) for k in range(3)], [f"n{k}" for k in range(4)])
+    body += p.step(qs, [f"w{j}_{k}" for j in range(m) for k in range(3)], [f"n{k}" for k in range(4)], track=False)
     body += [f"{qs[k]} = n{k}" for k in range(4)]
     lines = ["import math", "from numba import njit", _SINCOS, "",
              "@njit(cache=True, fastmath=False)", "def kernel(B, PSIF, S, q0, out):",
@@ -260,20 +287,21 @@ def fused_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) ->
 def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> str:
     """Numba kernel (B, PSIF, S, q0, out, largest): as :func:`fused_source`, but
     ``LANES`` individuals advance together, step by step, so that LLVM vectorises
-    the node work across individuals (SIMD). Per step: exact trig at anchors (a
-    scalar pass that resets the trig state, so the angle addition after it adds
-    exactly zero), the nodes' phases, trig and base rates (the vectorised loop:
-    no calls, no branches; ``error_model='numpy'`` drops numba's zero-division
-    branches, which would stop the vectoriser), then the Magnus step (a scalar
-    pass: it calls libm). ``largest[i]`` is the largest trig increment of row i:
-    where it exceeds TAYLOR_LIMIT the row must be recomputed by the scalar kernel.
-    The results are bitwise those of :func:`fused_source` everywhere else."""
+    the work across individuals (SIMD). Per step: exact trig at anchors (a scalar
+    pass, libm, that resets the trig state so the angle addition after it adds
+    exactly zero), then one vectorised loop over the lanes for the nodes' phases,
+    trig, base rates and the Magnus step: no calls and no branches (the Taylor
+    series only; ``error_model='numpy'`` drops numba's zero-division branches,
+    which would stop the vectoriser). ``largest[i]`` is the largest argument row
+    i gave the series: where it exceeds TAYLOR_LIMIT the row must be recomputed
+    by the scalar kernel. Everywhere else the results are bitwise those of
+    :func:`fused_source`."""
     p = _Parts(robot, traj, scheme, steps)
     n, m = p.n, p.m
     qs = ["qw", "qx", "qy", "qz"]
     trig = [f"{v}{i}" for i in range(n) for v in _TRIG_STATE]
     rates = [f"w{j}_{k}" for j in range(m) for k in range(3)]
-    slot = {v: k for k, v in enumerate(p.coefs + trig + qs + ["mx"] + rates)}
+    slot = {v: k for k, v in enumerate(p.coefs + trig + qs + ["mx"])}
 
     def z(v):  # the lane's copy of state variable v; constant offsets keep the accesses affine
         return f"Z[{slot[v] * LANES} + l]"
@@ -289,10 +317,10 @@ def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> 
         nodes += p.phase(j, f"p{j}_")
         for i in range(n):
             nodes += p.step_trig(i, "_sincos_taylor", track=True)
-        nodes += p.rate(j, [z(f"w{j}_{k}") for k in range(3)])
+        nodes += p.rate(j, rates[3 * j:3 * j + 3])
+    nodes += p.step([z(q) for q in qs], rates, [f"n{k}" for k in range(4)], track=True)
+    nodes += [f"{z(q)} = n{k}" for k, q in enumerate(qs)]
     nodes += [f"{z(v)} = {v}" for v in trig + ["mx"]]
-    step = p.step([z(q) for q in qs], [z(w) for w in rates], [f"n{k}" for k in range(4)])
-    step += [f"{z(q)} = n{k}" for k, q in enumerate(qs)]
 
     def loop(indent: str, lines: list[str]) -> list[str]:
         return [f"{indent}for l in range(lanes):", f"{indent}    i = blk + l"] + [f"{indent}    {x}" for x in lines]
@@ -307,7 +335,7 @@ def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> 
     src += loop("        ", init)
     src += ["        for st in range(nsteps):", f"            base = st * {m}",
             f"            if st % {ANCHOR_EVERY} == 0:"]
-    src += loop("                ", anchor) + loop("            ", nodes) + loop("            ", step)
+    src += loop("                ", anchor) + loop("            ", nodes)
     src += loop("        ", [f"out[i, {k}] = {z(q)}" for k, q in enumerate(qs)] + [f"largest[i] = {z('mx')}"])
     return "\n".join(src) + "\n"
 

@@ -78,6 +78,44 @@ def integrate(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 0.0, 0.0, 0.0)
     return np.stack(qmul(tuple(q0), tuple(dq)), axis=-1)
 
 
+def coarse_weights(scheme: str) -> np.ndarray:
+    """(m, 2m) weights: the rates at the Gauss nodes of a double step, from the
+    rates at the 2m nodes of its two steps by interpolation of degree 2m - 1,
+    exact enough that the double step keeps the scheme's order."""
+    c = SCHEMES[scheme]
+    fine, coarse = np.r_[c, 1.0 + c], 2.0 * c
+    k = fine.size
+    return np.vander(coarse, k, increasing=True) @ np.linalg.inv(np.vander(fine, k, increasing=True))
+
+
+def richardson_factor(scheme: str) -> float:
+    """|q_h - q_2h| / factor estimates the error of q_h (order p: 2^p - 1)."""
+    return 2.0 ** ORDER[scheme] - 1.0
+
+
+def integrate_with_estimate(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 0.0, 0.0, 0.0)):
+    """:func:`integrate` plus an error estimate per individual (rad): the same node
+    rates also drive steps of twice the length (pairs of steps; an odd last step
+    is shared), and the two final attitudes are compared (Richardson)."""
+    m = len(SCHEMES[scheme])
+    pop, total = omega.shape[1], omega.shape[2]
+    steps = total // m
+    fine = integrate(scheme, tf, omega, q0)
+    pairs = steps // 2
+    w = omega[:, :, :2 * m * pairs].reshape(3, pop, pairs, 2 * m)
+    virtual = np.einsum("ij,kpsj->kpsi", coarse_weights(scheme), w).reshape(3, pop, pairs * m)
+    if steps % 2:
+        h = tf / steps
+        theta = magnus_rotation(scheme, h, [tuple(omega[k, :, -m + j] for k in range(3)) for j in range(m)])
+        coarse = integrate(scheme, 2 * h * pairs, virtual, q0)
+        coarse = np.stack(qmul(tuple(coarse.T), qexp(theta, np)), axis=-1)
+    else:
+        coarse = integrate(scheme, tf, virtual, q0)
+    from .quaternion import angle_between
+
+    return fine, angle_between(fine, coarse) / richardson_factor(scheme)
+
+
 def product_tree(dq: np.ndarray) -> np.ndarray:
     """Ordered product dq[..., 0] dq[..., 1] ... along the last axis, in log2 levels."""
     while dq.shape[-1] > 1:

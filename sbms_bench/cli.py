@@ -159,6 +159,8 @@ def cmd_evaluate(args) -> int:
         "attitude_error_deg": float(r["attitude_error_deg"][0]),
         "ee_error_m": float(r["ee_error"][0]),
         "success": bool(r["success"][0]),
+        "integration_error_estimate_rad": float(r["integration_error_estimate"][0]),
+        "steps": int(r["steps"][0]),
     }
     if args.json:
         print(json.dumps(out, indent=2))
@@ -170,6 +172,8 @@ def cmd_evaluate(args) -> int:
         print(f"attitude error:      {out['attitude_error_deg']:.6f} deg")
         print(f"EE error:            {out['ee_error_m']:.6f} m")
         print(f"success:             {out['success']}")
+        print(f"integration:         {out['steps']} steps, estimated error "
+              f"{out['integration_error_estimate_rad']:.2g} rad")
     return 0
 
 

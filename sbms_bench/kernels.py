@@ -105,6 +105,7 @@ class RateKernel:
 # sin and cos of a small increment by Taylor series (|x| <= TAYLOR_LIMIT: truncation
 # below 3e-17), libm beyond: libm trig was ~60 % of the kernel.
 TAYLOR_LIMIT = 0.3
+COARSE_LIMIT = 1.0  # for the error estimate's double step: series error ~1e-10
 _SINCOS = f"""
 @njit(inline="always")
 def _sincos_taylor(x):
@@ -183,18 +184,34 @@ ANCHOR_EVERY = 32
 # Individuals per block of the vectorised kernel (a multiple of the SIMD width).
 LANES = 8
 _TRIG_STATE = ("sp", "cp", "pp", "ang", "sq", "cq")
+QC = ["qcw", "qcx", "qcy", "qcz"]  # the double-step solution of the error estimate
+DQC = ["dcw", "dcx", "dcy", "dcz"]  # its increment over one double step
+
+
+IDENTITY = ("1.0", "0.0", "0.0", "0.0")
+
+
+def _product(q: list[str], d: list[str]) -> list[str]:
+    """q <- q d (Hamilton product), one statement."""
+    return [f"{q[0]}, {q[1]}, {q[2]}, {q[3]} = "
+            f"{q[0]} * {d[0]} - {q[1]} * {d[1]} - {q[2]} * {d[2]} - {q[3]} * {d[3]}, "
+            f"{q[0]} * {d[1]} + {q[1]} * {d[0]} + {q[2]} * {d[3]} - {q[3]} * {d[2]}, "
+            f"{q[0]} * {d[2]} - {q[1]} * {d[3]} + {q[2]} * {d[0]} + {q[3]} * {d[1]}, "
+            f"{q[0]} * {d[3]} + {q[1]} * {d[2]} - {q[2]} * {d[1]} + {q[3]} * {d[0]}"]
 
 
 class _Parts:
     """The traced pieces of the fused kernels, as scalar statement generators."""
 
     def __init__(self, robot: Robot, traj: SinePolynomial, scheme: str, steps: int):
-        from .attitude import SCHEMES
+        from .attitude import SCHEMES, coarse_weights
 
         self.n, self.m = robot.n, len(SCHEMES[scheme])
         self.coef_fn, self.phase_fn = coefficient_function(traj), phase_function(traj)
         self.rate_fn = rate_from_trig_function(robot, traj)
         self.step_fn = step_function(scheme, traj.tf / steps)
+        self.coarse_fn = step_function(scheme, 2.0 * traj.tf / steps)  # the double step of the estimate
+        self.weights = coarse_weights(scheme)
         self.amp = [float(a) for a in traj.amplitude]
         self.off = [float(c) + link.theta for c, link in zip(traj.centre, robot.links)]
         self.coefs = [f"c{k}" for k in range(5 * self.n)]
@@ -233,28 +250,50 @@ class _Parts:
                                                    [f"cq{i}" for i in range(n)], [f"sq{i}" for i in range(n)]],
                                     [outputs], f"r{j}_")
 
-    def step(self, q: list[str], w: list[str], out: list[str], track: bool) -> list[str]:
-        """The Magnus step. Its half-angle sine and cosine are small-angle too
-        (|theta| / 2 is about 0.03 at the default steps): the Taylor series, with
-        libm above TAYLOR_LIMIT (scalar kernel) or the argument tracked in ``mx``."""
+    def coarse(self) -> list[str]:
+        """The double step of the error estimate, from the previous step's node
+        rates (v) and this step's (w) to its increment cn0..cn3: the rates at the
+        double step's nodes are interpolated, then the scheme's step of length 2h.
+        Its half angle (up to ~0.33 at the default steps) goes to the Taylor
+        series in both kernels, tracked in ``mc`` against COARSE_LIMIT: the series
+        is good to ~1e-10 there, plenty for an estimate."""
+        m = self.m
+        src = [f"v{j}_{k}" for j in range(m) for k in range(3)] + [f"w{j}_{k}" for j in range(m) for k in range(3)]
         lines = []
-        for line in codegen.scalar_block(self.step_fn, [q, w], [out], "s_"):
+        for c in range(m):
+            for k in range(3):
+                terms = " + ".join(f"{float(self.weights[c, j])!r} * {src[3 * j + k]}" for j in range(2 * m))
+                lines.append(f"u{c}_{k} = {terms}")
+        return lines + self.step(list(IDENTITY), [f"u{c}_{k}" for c in range(m) for k in range(3)],
+                                 [f"cn{k}" for k in range(4)], track="mc", fn=self.coarse_fn, prefix="t_")
+
+    def step(self, q: list[str], w: list[str], out: list[str], track: str | None, fn=None,
+             prefix="s_") -> list[str]:
+        """The Magnus step. Its half-angle sine and cosine are small-angle too
+        (|theta| / 2 is up to ~0.17 at the default steps): the Taylor series, with
+        libm above TAYLOR_LIMIT (``track=None``, scalar kernel) or the argument
+        tracked in the variable named by ``track``."""
+        lines = []
+        for line in codegen.scalar_block(fn or self.step_fn, [q, w], [out], prefix):
             call = _TRIG_CALL.match(line)
             if call is None:
                 lines.append(line)
             elif track:
-                res, fn, arg = call.groups()
-                lines += [f"mx = max(mx, abs({arg}))", f"{res} = _sincos_taylor({arg})[{int(fn == 'cos')}]"]
+                res, fn_name, arg = call.groups()
+                lines += [f"{track} = max({track}, abs({arg}))",
+                          f"{res} = _sincos_taylor({arg})[{int(fn_name == 'cos')}]"]
             else:
-                res, fn, arg = call.groups()
-                lines.append(f"{res} = _{fn}_small({arg})")
+                res, fn_name, arg = call.groups()
+                lines.append(f"{res} = _{fn_name}_small({arg})")
         return lines
 
 
 def fused_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> str:
-    """Numba kernel (B, PSIF, S, q0, out): the final base quaternion of every
-    individual, trajectory + base rate + Magnus steps in one loop, one individual
-    at a time, libm wherever an increment is too large for the Taylor series."""
+    """Numba kernel (B, PSIF, S, q0, out, coarse): the final base quaternion of
+    every individual, and that of the error estimate's double steps
+    (attitude.integrate_with_estimate), trajectory + base rate + Magnus steps in
+    one loop, one individual at a time, libm wherever an increment is too large
+    for the Taylor series."""
     p = _Parts(robot, traj, scheme, steps)
     n, m = p.n, p.m
     head = p.head(p.coefs) + [f"{v}{i} = 0.0" for i in range(n) for v in _TRIG_STATE]
@@ -270,44 +309,57 @@ def fused_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) ->
                 body += step
         body += p.rate(j, [f"w{j}_{k}" for k in range(3)])
     qs = ["qw", "qx", "qy", "qz"]
-    body += p.step(qs, [f"w{j}_{k}" for j in range(m) for k in range(3)], [f"n{k}" for k in range(4)], track=False)
+    body += p.step(qs, [f"w{j}_{k}" for j in range(m) for k in range(3)], [f"n{k}" for k in range(4)], track=None)
     body += [f"{qs[k]} = n{k}" for k in range(4)]
+    body += ["if st % 2 == 1:"] + [f"    {x}" for x in p.coarse() + _product(QC, [f"cn{k}" for k in range(4)])]
+    body += [f"v{j}_{k} = w{j}_{k}" for j in range(m) for k in range(3)]
     lines = ["import math", "from numba import njit", _SINCOS, "",
-             "@njit(cache=True, fastmath=False)", "def kernel(B, PSIF, S, q0, out):",
+             "@njit(cache=True, fastmath=False)", "def kernel(B, PSIF, S, q0, out, coarse):",
              f"    nsteps = S.shape[0] // {m}",
              "    for i in range(B.shape[0]):"]
     lines += [f"        {line}" for line in head]
-    lines += [f"        {q} = q0[{k}]" for k, q in enumerate(qs)]
+    lines += [f"        {q} = q0[{k}]" for k, q in enumerate(qs)] + [f"        {q} = q0[{k}]" for k, q in enumerate(QC)]
+    lines += [f"        v{j}_{k} = 0.0" for j in range(m) for k in range(3)] + ["        mc = 0.0"]
     lines += ["        for st in range(nsteps):", f"            base = st * {m}"]
     lines += [f"            {line}" for line in body]
+    lines += ["        if nsteps % 2 == 1:  # the odd last step is shared by both solutions"]
+    lines += [f"            {x}" for x in p.step(QC, [f"v{j}_{k}" for j in range(m) for k in range(3)],
+                                                  [f"cn{k}" for k in range(4)], track=None)]
+    lines += [f"            {qc} = cn{k}" for k, qc in enumerate(QC)]
     lines += [f"        out[i, {k}] = {q}" for k, q in enumerate(qs)]
+    lines += [f"        coarse[i, {k}] = {q}" for k, q in enumerate(QC)]
     return "\n".join(lines) + "\n"
 
 
 def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> str:
-    """Numba kernel (B, PSIF, S, q0, out, largest): as :func:`fused_source`, but
-    ``LANES`` individuals advance together, step by step, so that LLVM vectorises
-    the work across individuals (SIMD). Per step: exact trig at anchors (a scalar
-    pass, libm, that resets the trig state so the angle addition after it adds
-    exactly zero), then one vectorised loop over the lanes for the nodes' phases,
-    trig, base rates and the Magnus step: no calls and no branches (the Taylor
-    series only; ``error_model='numpy'`` drops numba's zero-division branches,
-    which would stop the vectoriser). ``largest[i]`` is the largest argument row
-    i gave the series: where it exceeds TAYLOR_LIMIT the row must be recomputed
-    by the scalar kernel. Everywhere else the results are bitwise those of
+    """Numba kernel (B, PSIF, S, q0, out, coarse, largest): as :func:`fused_source`,
+    but ``LANES`` individuals advance together, step by step, so that LLVM
+    vectorises the work across individuals (SIMD). Per step: exact trig at
+    anchors (a scalar pass, libm, that resets the trig state so the angle
+    addition after it adds exactly zero); one vectorised loop over the lanes for
+    the nodes' phases, trig, base rates and the Magnus step; a second one for the
+    error estimate's double-step increment; on odd steps a scalar pass that
+    applies it. The vectorised loops have no calls and no branches (Taylor series
+    only; ``error_model='numpy'`` drops numba's zero-division branches, which
+    would stop the vectoriser; the double step shares the first loop badly, hence
+    its own). ``largest[i]`` is the largest argument row i gave a series, scaled
+    to TAYLOR_LIMIT: where it exceeds that, the row must be recomputed by the
+    scalar kernel. Everywhere else the results are bitwise those of
     :func:`fused_source`."""
     p = _Parts(robot, traj, scheme, steps)
     n, m = p.n, p.m
     qs = ["qw", "qx", "qy", "qz"]
     trig = [f"{v}{i}" for i in range(n) for v in _TRIG_STATE]
     rates = [f"w{j}_{k}" for j in range(m) for k in range(3)]
-    slot = {v: k for k, v in enumerate(p.coefs + trig + qs + ["mx"])}
+    prev = [f"v{j}_{k}" for j in range(m) for k in range(3)]
+    slot = {v: k for k, v in enumerate(p.coefs + trig + qs + QC + DQC + prev + rates + ["mx", "mc"])}
 
     def z(v):  # the lane's copy of state variable v; constant offsets keep the accesses affine
         return f"Z[{slot[v] * LANES} + l]"
 
     load = [f"{c} = {z(c)}" for c in p.coefs]
-    init = p.head([z(c) for c in p.coefs]) + [f"{z(q)} = q0[{k}]" for k, q in enumerate(qs)] + [f"{z('mx')} = 0.0"]
+    init = p.head([z(c) for c in p.coefs]) + [f"{z(q)} = q0[{k}]" for k, q in enumerate(qs)]
+    init += [f"{z(q)} = q0[{k}]" for k, q in enumerate(QC)] + [f"{z(v)} = 0.0" for v in prev + ["mx", "mc"]]
     anchor = load + p.phase(0, "a_")
     for i in range(n):
         anchor += p.exact_trig(i) + [f"{z(v)} = {v}" for v in (f"sp{i}", f"cp{i}", f"ang{i}", f"sq{i}", f"cq{i}")]
@@ -318,8 +370,15 @@ def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> 
         for i in range(n):
             nodes += p.step_trig(i, "_sincos_taylor", track=True)
         nodes += p.rate(j, rates[3 * j:3 * j + 3])
-    nodes += p.step([z(q) for q in qs], rates, [f"n{k}" for k in range(4)], track=True)
+    nodes += p.step([z(q) for q in qs], rates, [f"n{k}" for k in range(4)], track="mx")
     nodes += [f"{z(q)} = n{k}" for k, q in enumerate(qs)]
+    nodes += [f"{z(w)} = {w}" for w in rates]
+    # the double step's increment, in a loop of its own (in the loop above it stopped
+    # LLVM from vectorising); computed every step, used on odd ones
+    estimate = [f"{v} = {z(v)}" for v in prev + rates + ["mc"]] + p.coarse()
+    estimate += [f"{z(d)} = cn{k}" for k, d in enumerate(DQC)] + [f"{z(v)} = {w}" for v, w in zip(prev, rates)]
+    estimate += [f"{z('mc')} = mc"]
+    product = _product([z(v) for v in QC], [z(v) for v in DQC])
     nodes += [f"{z(v)} = {v}" for v in trig + ["mx"]]
 
     def loop(indent: str, lines: list[str]) -> list[str]:
@@ -327,49 +386,60 @@ def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> 
 
     src = ["import math", "import numpy as np", "from numba import njit", _SINCOS, "",
            '@njit(cache=True, fastmath=False, error_model="numpy")',
-           "def kernel(B, PSIF, S, q0, out, largest):",
+           "def kernel(B, PSIF, S, q0, out, coarse, largest):",
            f"    nsteps = S.shape[0] // {m}",
            f"    Z = np.empty({len(slot) * LANES})",
            f"    for blk in range(0, B.shape[0], {LANES}):",
            f"        lanes = min({LANES}, B.shape[0] - blk)"]
     src += loop("        ", init)
-    src += ["        for st in range(nsteps):", f"            base = st * {m}",
+    src += ["        for st in range(nsteps):", f"            base = st * {m}", "            odd = st % 2 == 1",
             f"            if st % {ANCHOR_EVERY} == 0:"]
-    src += loop("                ", anchor) + loop("            ", nodes)
-    src += loop("        ", [f"out[i, {k}] = {z(q)}" for k, q in enumerate(qs)] + [f"largest[i] = {z('mx')}"])
+    src += loop("                ", anchor) + loop("            ", nodes) + loop("            ", estimate)
+    src += ["            if odd:"] + loop("                ", product)
+    tail = [f"{v} = {z(v)}" for v in prev + QC] + p.step(QC, prev, [f"cn{k}" for k in range(4)], track=None)
+    tail += [f"{z(qc)} = cn{k}" for k, qc in enumerate(QC)]
+    src += ["        if nsteps % 2 == 1:  # the odd last step is shared by both solutions"] + loop("            ", tail)
+    src += loop("        ", [f"out[i, {k}] = {z(q)}" for k, q in enumerate(qs)]
+                + [f"coarse[i, {k}] = {z(q)}" for k, q in enumerate(QC)]
+                + [f"largest[i] = max({z('mx')}, {z('mc')} * {TAYLOR_LIMIT / COARSE_LIMIT!r})"])
     return "\n".join(src) + "\n"
 
 
 class AttitudeKernel:
-    """Final base quaternions for a batch, fully compiled: (B, PSIF) -> (pop, 4).
+    """Final base quaternions for a batch, fully compiled: (B, PSIF) -> (pop, 4),
+    with an error estimate per individual (rad; see attitude.integrate_with_estimate).
 
     The vectorised kernel does the work; rows whose trig increments are too large
     for its Taylor series (only with very coarse steps) are redone by the scalar
     kernel, compiled on first need."""
 
     def __init__(self, robot: Robot, traj: SinePolynomial, scheme: str, steps: int):
-        from .attitude import nodes
+        from .attitude import nodes, richardson_factor
 
         self.nodes = np.ascontiguousarray(nodes(scheme, steps))
         self._task = (robot, traj, scheme, steps)
+        self._factor = richardson_factor(scheme)
         self._kernel = _load_numba(lane_source(*self._task))
         self._scalar = None
         self.fallback_rows = 0  # rows redone by the scalar kernel so far
 
-    def __call__(self, b: np.ndarray, psif: np.ndarray, q0) -> np.ndarray:
+    def __call__(self, b: np.ndarray, psif: np.ndarray, q0) -> tuple[np.ndarray, np.ndarray]:
+        from .quaternion import angle_between
+
         b, psif = np.ascontiguousarray(b, dtype=float), np.ascontiguousarray(psif, dtype=float)
         q0 = np.asarray(q0, dtype=float)
-        out, largest = np.empty((b.shape[0], 4)), np.empty(b.shape[0])
-        self._kernel(b, psif, self.nodes, q0, out, largest)
+        out, coarse, largest = np.empty((b.shape[0], 4)), np.empty((b.shape[0], 4)), np.empty(b.shape[0])
+        self._kernel(b, psif, self.nodes, q0, out, coarse, largest)
         redo = np.flatnonzero(~(largest <= TAYLOR_LIMIT))  # NaN too
         if redo.size:
             if self._scalar is None:
                 self._scalar = _load_numba(fused_source(*self._task))
-            part = np.empty((redo.size, 4))
-            self._scalar(np.ascontiguousarray(b[redo]), np.ascontiguousarray(psif[redo]), self.nodes, q0, part)
-            out[redo] = part
+            part, part_coarse = np.empty((redo.size, 4)), np.empty((redo.size, 4))
+            self._scalar(np.ascontiguousarray(b[redo]), np.ascontiguousarray(psif[redo]), self.nodes, q0, part,
+                         part_coarse)
+            out[redo], coarse[redo] = part, part_coarse
             self.fallback_rows += redo.size
-        return out
+        return out, angle_between(out, coarse) / self._factor
 
 
 class RowMap:

@@ -74,13 +74,34 @@ class PlanningProblem:
 
     @cached_property
     def _attitude_kernel(self) -> AttitudeKernel:
-        return AttitudeKernel(self.robot, self.traj, self.scheme, self.steps)
+        return self._attitude_kernels(self.steps)
 
-    def _final_quaternions(self, b: np.ndarray, psif: np.ndarray) -> np.ndarray:
+    def _attitude_kernels(self, steps: int) -> AttitudeKernel:
+        cache = self.__dict__.setdefault("_kernels_by_steps", {})
+        if steps not in cache:
+            cache[steps] = AttitudeKernel(self.robot, self.traj, self.scheme, steps)
+        return cache[steps]
+
+    def _integrate(self, b: np.ndarray, psif: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """Final quaternions and their error estimates (rad) at ``steps`` steps."""
         if self.backend == "numba":
-            return self._attitude_kernel(b, psif, self.spec.q0)
-        omega = self.kernel(b, psif, self.nodes)
-        return attitude.integrate(self.scheme, self.spec.tf, omega, self.spec.q0)
+            return self._attitude_kernels(steps)(b, psif, self.spec.q0)
+        omega = self.kernel(b, psif, self.nodes if steps == self.steps else attitude.nodes(self.scheme, steps))
+        return attitude.integrate_with_estimate(self.scheme, self.spec.tf, omega, self.spec.q0)
+
+    def _final_quaternions(self, b: np.ndarray, psif: np.ndarray):
+        """(q, error estimate, steps used) per row: rows whose estimated error
+        exceeds ``integration.tolerance`` are redone with twice the steps, until
+        they pass or ``integration.max_steps`` is reached."""
+        q, estimate = self._integrate(b, psif, self.steps)
+        used = np.full(len(q), self.steps)
+        todo, steps = np.flatnonzero(~(estimate <= self.spec.tolerance)), self.steps
+        while todo.size and 2 * steps <= self.spec.max_steps:
+            steps *= 2
+            q[todo], estimate[todo] = self._integrate(b[todo], psif[todo], steps)
+            used[todo] = steps
+            todo = todo[~(estimate[todo] <= self.spec.tolerance)]
+        return q, estimate, used
 
     def __repr__(self) -> str:
         return f"PlanningProblem({self.name!r}, dim={self.dim})"
@@ -115,7 +136,7 @@ class PlanningProblem:
         """Base quaternion at t_f, shape (pop, 4)."""
         X = self.check(X)
         b, psif, _ = self.split(X)
-        return self._final_quaternions(b, psif)
+        return self._final_quaternions(b, psif)[0]
 
     def evaluate(self, X) -> np.ndarray:
         """Objective for a batch of decision vectors (pop, dim) -> (pop,)."""
@@ -125,7 +146,10 @@ class PlanningProblem:
         """Objective plus the final state: quaternion, end effector, errors, success."""
         X = self.check(X)
         b, psif, phif = self.split(X)
-        return self.score(self._final_quaternions(b, psif), b, psif, phif)
+        q, estimate, steps = self._final_quaternions(b, psif)
+        result = self.score(q, b, psif, phif)
+        result.update(integration_error_estimate=estimate, steps=steps)
+        return result
 
     def score(self, q, b, psif, phif) -> dict[str, np.ndarray]:
         spec = self.spec
@@ -167,8 +191,9 @@ class PlanningProblem:
             raise ValueError("samples must be at least 2")
         b, psif, _ = self.split(X)
         n = self.robot.n
-        # step boundaries on the sample grid, at least as fine as the default
-        per = max(1, -(-self.steps // (samples - 1)))
+        # step boundaries on the sample grid, at least as fine as evaluate's (refined) steps
+        needed = int(self._final_quaternions(b, psif)[2][0])
+        per = max(1, -(-needed // (samples - 1)))
         steps = per * (samples - 1)
         omega = self.kernel(b, psif, attitude.nodes(self.scheme, steps))[:, 0, :]
         q = attitude.cumulative(self.scheme, self.spec.tf, omega, self.spec.q0)[::per]
@@ -207,4 +232,5 @@ class PlanningProblem:
             "ee_initial": self.ee_initial.tolist(), "ee_target": self.ee_target.tolist(),
             "ee_target_requested": self.ee_target_requested.tolist(),
             "target_projection_m": self.target_projection, "scheme": self.scheme, "steps": self.steps,
+            "integration_tolerance": self.spec.tolerance, "max_steps": self.spec.max_steps,
         }

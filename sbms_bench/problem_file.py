@@ -194,6 +194,8 @@ class PlanningSpec:
     attitude_tolerance_deg: float
     scheme: str
     steps: int
+    tolerance: float = 1e-7  # estimated final-attitude error (rad) above which the steps are doubled
+    max_steps: int = 7680
     paper: dict = field(default_factory=dict)
 
 
@@ -202,7 +204,8 @@ OPTIONS = {
     "tf": ("task", "tf"), "K_Q": ("objective", "K_Q"), "K_phi": ("objective", "K_phi"),
     "K_pe": ("objective", "K_pe"), "ee_tolerance": ("success", "ee_tolerance"),
     "attitude_tolerance_deg": ("success", "attitude_tolerance_deg"), "scheme": ("integration", "scheme"),
-    "steps": ("integration", "steps"), "b7": ("bounds", "b7"), "b6": ("bounds", "b6"),
+    "steps": ("integration", "steps"), "tolerance": ("integration", "tolerance"),
+    "max_steps": ("integration", "max_steps"), "b7": ("bounds", "b7"), "b6": ("bounds", "b6"),
     "phi0_deg": ("task", "phi0_deg"), "qd": ("task", "qd"), "robot": (None, "robot"),
 }
 
@@ -279,6 +282,10 @@ def load_planning(path: str | Path, **options) -> PlanningSpec:
     steps = integ.number("steps", 480, positive=True)
     if steps != int(steps):
         integ.fail("steps", "must be a whole number")
+    tolerance = integ.number("tolerance", 1e-7, positive=True)
+    max_steps = integ.number("max_steps", 16 * int(steps), positive=True)
+    if max_steps != int(max_steps) or max_steps < steps:
+        integ.fail("max_steps", f"must be a whole number >= steps ({int(steps)}), got {max_steps!r}")
     paper = {k: np.asarray(task.table[k], float) for k in ("paper_ee_initial", "paper_ee_target")
              if task.has(k)}
     return PlanningSpec(
@@ -289,4 +296,4 @@ def load_planning(path: str | Path, **options) -> PlanningSpec:
         b7=_interval(bounds, "b7", bounds.array("b7", (2,))), b6=_interval(bounds, "b6", bounds.array("b6", (2,))),
         ee_tolerance=success.number("ee_tolerance", 0.05, positive=True),
         attitude_tolerance_deg=success.number("attitude_tolerance_deg", 5.0, positive=True),
-        scheme=scheme, steps=int(steps), paper=paper)
+        scheme=scheme, steps=int(steps), tolerance=float(tolerance), max_steps=int(max_steps), paper=paper)

@@ -61,6 +61,9 @@ def execute(run: Run) -> dict:
             full = problem.evaluate_full(np.asarray(result.x)[None, :])
             record["final"] = {"attitude_error_deg": float(full["attitude_error_deg"][0]),
                                "ee_error": float(full["ee_error"][0]), "success": bool(full["success"][0])}
+            if "integration_error_estimate" in full:
+                record["final"].update(integration_error_estimate=float(full["integration_error_estimate"][0]),
+                                       steps=int(full["steps"][0]))
     except Exception as exc:  # a failing run is recorded and the sweep goes on
         record.update({"status": "failed", "error": f"{type(exc).__name__}: {exc}",
                        "traceback": traceback.format_exc(limit=8)})

@@ -81,13 +81,51 @@ def test_vectorised_kernel_is_the_scalar_kernel_and_falls_back_on_large_incremen
     b, psif, _ = (np.ascontiguousarray(a) for a in paper.split(paper.check(X)))
     q0 = np.asarray(paper.spec.q0, dtype=float)
     kernel = AttitudeKernel(paper.robot, paper.traj, paper.scheme, steps)
-    lanes, largest = np.empty((13, 4)), np.empty(13)
-    _load_numba(lane_source(paper.robot, paper.traj, paper.scheme, steps))(b, psif, kernel.nodes, q0, lanes, largest)
-    scalar = np.empty((13, 4))
-    _load_numba(fused_source(paper.robot, paper.traj, paper.scheme, steps))(b, psif, kernel.nodes, q0, scalar)
+    lanes, lanes_coarse, largest = np.empty((13, 4)), np.empty((13, 4)), np.empty(13)
+    _load_numba(lane_source(paper.robot, paper.traj, paper.scheme, steps))(b, psif, kernel.nodes, q0, lanes,
+                                                                             lanes_coarse, largest)
+    scalar, scalar_coarse = np.empty((13, 4)), np.empty((13, 4))
+    _load_numba(fused_source(paper.robot, paper.traj, paper.scheme, steps))(b, psif, kernel.nodes, q0, scalar,
+                                                                              scalar_coarse)
     big = largest > TAYLOR_LIMIT
     assert 0 < big.sum() < 13
-    assert np.array_equal(lanes[~big], scalar[~big])
-    q = kernel(b, psif, q0)
+    assert np.array_equal(lanes[~big], scalar[~big]) and np.array_equal(lanes_coarse[~big], scalar_coarse[~big])
+    q, estimate = kernel(b, psif, q0)
     assert kernel.fallback_rows == big.sum()
     assert np.array_equal(q, scalar)
+    np.testing.assert_array_equal(estimate, angle_between(scalar, scalar_coarse) / attitude.richardson_factor("magnus6"))
+
+
+def test_error_estimate_tracks_the_true_error_and_both_backends_agree(paper):
+    """Richardson from the same node rates: close to the true error on random vectors
+    (asymptotic regime); the compiled kernel gives the numpy path's estimate."""
+    X = np.random.default_rng(5).uniform(paper.lower, paper.upper, (5, paper.dim))
+    numpy_problem = PlanningProblem(paper.spec, backend="numpy")
+    fast, slow = paper.evaluate_full(X), numpy_problem.evaluate_full(X)
+    np.testing.assert_allclose(fast["integration_error_estimate"], slow["integration_error_estimate"], rtol=1e-3)
+    for x, q, est in zip(X, fast["quaternion"], fast["integration_error_estimate"]):
+        true = float(angle_between(q, reference.final_attitude(paper, x)))
+        assert 0.5 < est / true < 2.0, (est, true)
+
+
+def _corners(problem, k, seed):
+    rng = np.random.default_rng(seed)
+    return np.where(rng.random((k, problem.dim)) < 0.5, problem.lower, problem.upper)
+
+
+def test_step_doubling_brings_the_box_corners_within_1e6_rad():
+    """At the corners of the box the default 480 steps are not enough (errors up to
+    ~1e-3 rad); rows whose estimate passes the tolerance get 2x, 4x ... the steps."""
+    from sbms_bench import get_problem
+
+    fixed = get_problem("paper-6dof", backend="numpy", max_steps=480)
+    adaptive = get_problem("paper-6dof", backend="numpy")
+    X = _corners(adaptive, 4, seed=5)
+    before, after = fixed.evaluate_full(X), adaptive.evaluate_full(X)
+    assert np.all(before["steps"] == 480) and np.any(after["steps"] > 480)
+    assert np.all(after["integration_error_estimate"] <= adaptive.spec.tolerance)
+    err_before, err_after = ([float(angle_between(q, reference.final_attitude(adaptive, x)))
+                              for x, q in zip(X, r["quaternion"])] for r in (before, after))
+    assert max(err_before) > 1e-6  # the problem the doubling solves
+    assert max(err_after) < 1e-6
+    np.testing.assert_array_equal(after["quaternion"][after["steps"] == 480], before["quaternion"][after["steps"] == 480])

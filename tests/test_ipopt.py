@@ -59,8 +59,12 @@ def _unit_box_gradient(problem, z):
 # -- the symbolic objectives --------------------------------------------------
 
 def test_paper_casadi_objective_equals_numeric(paper, rng):
+    """The symbolic form is the default steps' discretisation: equal to evaluate
+    without step doubling (which may refine a row whose estimate is above 1e-7)."""
+    fixed = sbms_bench.get_problem("paper-6dof", max_steps=paper.steps)
     X = rng.uniform(paper.lower, paper.upper, (8, paper.dim))
-    np.testing.assert_allclose(_symbolic(paper, X), paper.evaluate(X), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_symbolic(paper, X), fixed.evaluate(X), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_symbolic(paper, X), paper.evaluate(X), rtol=1e-7)
 
 
 @pytest.mark.parametrize("name", TEST_FUNCTIONS)

@@ -56,6 +56,9 @@ PROBLEM_DEFECTS = {
     "negative-tf": (PROBLEM.replace("tf = 5.0", "tf = -1.0"), "task.tf", "> 0"),
     "unknown-kind": (PROBLEM.replace('kind = "sine-polynomial"', 'kind = "spline"'), "kind", "unknown kind"),
     "toml-syntax": (PROBLEM.replace("[task]", "[task"), "(syntax)", ""),
+    "max-steps-below-steps": (PROBLEM.replace("max_steps = 7680", "max_steps = 240"), "integration.max_steps",
+                              ">= steps"),
+    "zero-tolerance": (PROBLEM.replace("tolerance = 1e-7", "tolerance = 0.0"), "integration.tolerance", "> 0"),
 }
 
 

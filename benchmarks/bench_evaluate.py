@@ -26,7 +26,16 @@ def test_evaluate_numba(benchmark, problem, batch, accuracy):
     problem.evaluate(batch)  # JIT / cache warm-up
     f = benchmark.pedantic(problem.evaluate, args=(batch,), rounds=40, iterations=1, warmup_rounds=2)
     assert f.shape == (POP,) and np.all(np.isfinite(f))
-    record(benchmark, "numba", f"ours: evaluate, numba backend (magnus6, {problem.steps} steps)", POP)
+    record(benchmark, "numba", f"ours: evaluate, default (magnus6, {problem.steps} steps, doubling > 1e-7 rad)", POP)
+
+
+@pytest.mark.benchmark(group="batch")
+def test_evaluate_numba_tolerance_1e6(benchmark, problem_tol6, batch):
+    problem_tol6.evaluate(batch)
+    f = benchmark.pedantic(problem_tol6.evaluate, args=(batch,), rounds=40, iterations=1, warmup_rounds=2)
+    assert np.all(problem_tol6.evaluate_full(batch)["integration_error_estimate"] <= TOLERANCE)
+    assert f.shape == (POP,) and np.all(np.isfinite(f))
+    record(benchmark, "tol6", "ours: evaluate, step doubling above 1e-6 rad (tolerance=1e-6)", POP)
 
 
 @pytest.mark.benchmark(group="batch")
@@ -35,18 +44,21 @@ def test_evaluate_scalar_kernel(benchmark, problem, batch):
     across individuals): the vectorised kernel's own baseline."""
     from sbms_bench.kernels import _load_numba, fused_source
 
+    import sbms_bench
+
     kernel = _load_numba(fused_source(problem.robot, problem.traj, problem.scheme, problem.steps))
     nodes, q0 = problem.nodes, np.asarray(problem.spec.q0, dtype=float)
 
-    def run():
+    def run():  # the same work as evaluate without step doubling: with the estimate
         b, psif, phif = problem.split(problem.check(batch))
-        q = np.empty((len(batch), 4))
-        kernel(np.ascontiguousarray(b), np.ascontiguousarray(psif), nodes, q0, q)
+        q, coarse = np.empty((len(batch), 4)), np.empty((len(batch), 4))
+        kernel(np.ascontiguousarray(b), np.ascontiguousarray(psif), nodes, q0, q, coarse)
         return problem.score(q, b, psif, phif)["objective"]
 
     run()  # JIT / cache warm-up
     f = benchmark.pedantic(run, rounds=25, iterations=1, warmup_rounds=1)
-    np.testing.assert_array_equal(f, problem.evaluate(batch))  # bitwise: same arithmetic
+    fixed = sbms_bench.get_problem("paper-6dof", max_steps=problem.steps)
+    np.testing.assert_array_equal(f, fixed.evaluate(batch))  # bitwise: same arithmetic
     record(benchmark, "scalar", f"ours: evaluate with the scalar fused kernel ({problem.steps} steps)", POP)
 
 
@@ -127,7 +139,7 @@ def test_evaluate_breakdown(benchmark, problem, batch, part):
 
 # -- paired ratio: ours and the compiled baseline alternately, round by round -------
 @pytest.mark.benchmark(group="paired")
-def test_paired_ratio_vs_compiled(benchmark, problem, batch, accuracy, compiled):
+def test_paired_ratio_vs_compiled(benchmark, problem, problem_tol6, batch, accuracy, compiled):
     """Each round times problem.evaluate and the compiled RK4 back to back on the same
     batch; the median of the per-round ratios is robust to load that drifts between tests."""
     import time
@@ -135,21 +147,26 @@ def test_paired_ratio_vs_compiled(benchmark, problem, batch, accuracy, compiled)
     from conftest import SUMMARY
 
     fn = compiled[accuracy["rk4_steps"]]
-    ours, theirs = [], []
+    ours, tol6, theirs = [], [], []
 
     def pair():
         t0 = time.perf_counter()
         problem.evaluate(batch)
         t1 = time.perf_counter()
-        baselines.objective(problem, batch, baselines.compiled_final_attitude(fn, problem, batch))
+        problem_tol6.evaluate(batch)
         t2 = time.perf_counter()
+        baselines.objective(problem, batch, baselines.compiled_final_attitude(fn, problem, batch))
+        t3 = time.perf_counter()
         ours.append(t1 - t0)
-        theirs.append(t2 - t1)
+        tol6.append(t2 - t1)
+        theirs.append(t3 - t2)
 
     benchmark.pedantic(pair, rounds=25, iterations=1, warmup_rounds=1)
-    ours_a, theirs_a = np.array(ours[-25:]), np.array(theirs[-25:])
+    ours_a, tol6_a, theirs_a = np.array(ours[-25:]), np.array(tol6[-25:]), np.array(theirs[-25:])
     SUMMARY["paired"] = {"steps": accuracy["rk4_steps"], "rounds": ours_a.size,
                          "ours_ms": 1e3 * float(np.median(ours_a)) / POP,
+                         "tol6_ms": 1e3 * float(np.median(tol6_a)) / POP,
                          "rk4_c_ms": 1e3 * float(np.median(theirs_a)) / POP,
-                         "ratio": float(np.median(theirs_a / ours_a))}
+                         "ratio": float(np.median(theirs_a / ours_a)),
+                         "ratio_tol6": float(np.median(theirs_a / tol6_a))}
     benchmark.extra_info.update(SUMMARY["paired"])

@@ -52,6 +52,15 @@ def problem():
 
 
 @pytest.fixture(scope="session")
+def problem_tol6():
+    """paper-6dof with step doubling only above an estimated 1e-6 rad: the issue's
+    accuracy level (the default doubles above 1e-7)."""
+    import sbms_bench
+
+    return sbms_bench.get_problem("paper-6dof", backend="numba", tolerance=TOLERANCE)
+
+
+@pytest.fixture(scope="session")
 def problem_numpy(problem):
     from sbms_bench.planning import PlanningProblem
 
@@ -164,16 +173,19 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
                 tr.write_line(f"  {t['label']:<68} {t['median_ms'] / ours['median_ms']:10.2f} x "
                               f"{t['min_ms'] / ours['min_ms']:8.2f} x")
         c = timings.get("rk4_c")
-        if c:
-            met = c["median_ms"] / ours["median_ms"] >= 10.0
-            tr.write_line(f"target (>= 10x faster than RK4 compiled to C at <= {TOLERANCE:g} rad): "
-                          f"{'MET' if met else 'NOT MET'} ({c['median_ms'] / ours['median_ms']:.2f}x on medians; "
-                          f"10x needs <= {c['median_ms'] / 10:.4f} ms/eval)")
+        for key in ("numba", "tol6"):
+            t = timings.get(key)
+            if c and t:
+                met = c["median_ms"] / t["median_ms"] >= 10.0
+                tr.write_line(f"target (>= 10x faster than RK4 compiled to C at <= {TOLERANCE:g} rad), {key}: "
+                              f"{'MET' if met else 'NOT MET'} ({c['median_ms'] / t['median_ms']:.2f}x on medians; "
+                              f"10x needs <= {c['median_ms'] / 10:.4f} ms/eval)")
     paired = SUMMARY["paired"]
     if paired:
-        tr.write_line(f"paired ({paired['rounds']} alternating rounds): ours {paired['ours_ms']:.4f} ms/eval, "
+        tr.write_line(f"paired ({paired['rounds']} alternating rounds): ours {paired['ours_ms']:.4f} ms/eval "
+                      f"(tolerance 1e-6: {paired['tol6_ms']:.4f}), "
                       f"RK4 compiled to C ({paired['steps']} steps) {paired['rk4_c_ms']:.4f} ms/eval, "
-                      f"median per-round ratio {paired['ratio']:.2f} x")
+                      f"median per-round ratio {paired['ratio']:.2f} x (tolerance 1e-6: {paired['ratio_tol6']:.2f} x)")
     if acc:
         tr.write_line(f"accuracy: max final-attitude error (rad) vs DOP853 rtol 1e-12 on {N_ACCURACY} vectors")
         for steps, err in acc["magnus"].items():

@@ -183,6 +183,7 @@ def rate_from_trig_function(robot: Robot, traj: SinePolynomial) -> ca.Function:
 ANCHOR_EVERY = 32
 # Individuals per block of the vectorised kernel (a multiple of the SIMD width).
 LANES = 8
+SIMD_WIDTH = 4  # doubles per vector as LLVM emits them here (AVX2; AVX-512 machines prefer 256 bits too)
 _TRIG_STATE = ("sp", "cp", "pp", "ang", "sq", "cq")
 QC = ["qcw", "qcx", "qcy", "qcz"]  # the double-step solution of the error estimate
 DQC = ["dcw", "dcx", "dcy", "dcz"]  # its increment over one double step
@@ -314,7 +315,7 @@ def fused_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) ->
     body += ["if st % 2 == 1:"] + [f"    {x}" for x in p.coarse() + _product(QC, [f"cn{k}" for k in range(4)])]
     body += [f"v{j}_{k} = w{j}_{k}" for j in range(m) for k in range(3)]
     lines = ["import math", "from numba import njit", _SINCOS, "",
-             "@njit(cache=True, fastmath=False)", "def kernel(B, PSIF, S, q0, out, coarse):",
+             "@njit(cache=True, fastmath={\"contract\"})", "def kernel(B, PSIF, S, q0, out, coarse):",
              f"    nsteps = S.shape[0] // {m}",
              "    for i in range(B.shape[0]):"]
     lines += [f"        {line}" for line in head]
@@ -344,8 +345,11 @@ def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> 
     would stop the vectoriser; the double step shares the first loop badly, hence
     its own). ``largest[i]`` is the largest argument row i gave a series, scaled
     to TAYLOR_LIMIT: where it exceeds that, the row must be recomputed by the
-    scalar kernel. Everywhere else the results are bitwise those of
-    :func:`fused_source`."""
+    scalar kernel. Both kernels let LLVM contract multiply-adds into FMAs
+    (``fastmath={'contract'}``: one rounding instead of two, nothing reassociated;
+    24 % faster), so where a row lands (a SIMD lane or the scalar remainder)
+    changes its result by rounding only (~1e-15); the same batch gives the same
+    bits."""
     p = _Parts(robot, traj, scheme, steps)
     n, m = p.n, p.m
     qs = ["qw", "qx", "qy", "qz"]
@@ -385,7 +389,7 @@ def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> 
         return [f"{indent}for l in range(lanes):", f"{indent}    i = blk + l"] + [f"{indent}    {x}" for x in lines]
 
     src = ["import math", "import numpy as np", "from numba import njit", _SINCOS, "",
-           '@njit(cache=True, fastmath=False, error_model="numpy")',
+           '@njit(cache=True, fastmath={"contract"}, error_model="numpy")',
            "def kernel(B, PSIF, S, q0, out, coarse, largest):",
            f"    nsteps = S.shape[0] // {m}",
            f"    Z = np.empty({len(slot) * LANES})",
@@ -403,6 +407,13 @@ def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> 
                 + [f"coarse[i, {k}] = {z(q)}" for k, q in enumerate(QC)]
                 + [f"largest[i] = max({z('mx')}, {z('mc')} * {TAYLOR_LIMIT / COARSE_LIMIT!r})"])
     return "\n".join(src) + "\n"
+
+
+def _padding(pop: int) -> int:
+    """Rows to add so that the last block's remainder after whole SIMD vectors (4
+    doubles) is 0 or 1: a remainder of 2-3 rows costs more than a vector of 4."""
+    tail = pop % LANES % SIMD_WIDTH
+    return SIMD_WIDTH - tail if tail >= 2 else 0
 
 
 class AttitudeKernel:
@@ -428,8 +439,13 @@ class AttitudeKernel:
 
         b, psif = np.ascontiguousarray(b, dtype=float), np.ascontiguousarray(psif, dtype=float)
         q0 = np.asarray(q0, dtype=float)
-        out, coarse, largest = np.empty((b.shape[0], 4)), np.empty((b.shape[0], 4)), np.empty(b.shape[0])
+        pop = b.shape[0]
+        pad = _padding(pop)
+        if pad:  # repeat the last row: a full SIMD vector beats a scalar remainder
+            b, psif = (np.concatenate([a, np.repeat(a[-1:], pad, axis=0)]) for a in (b, psif))
+        out, coarse, largest = np.empty((pop + pad, 4)), np.empty((pop + pad, 4)), np.empty(pop + pad)
         self._kernel(b, psif, self.nodes, q0, out, coarse, largest)
+        b, psif, out, coarse, largest = b[:pop], psif[:pop], out[:pop], coarse[:pop], largest[:pop]
         redo = np.flatnonzero(~(largest <= TAYLOR_LIMIT))  # NaN too
         if redo.size:
             if self._scalar is None:

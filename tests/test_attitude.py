@@ -73,7 +73,8 @@ def test_simulate_agrees_with_evaluate(paper, rng):
 
 def test_vectorised_kernel_is_the_scalar_kernel_and_falls_back_on_large_increments(paper, rng):
     """At 160 steps some rows' trig increments pass the Taylor limit: exactly those
-    are redone by the scalar kernel; every other row is already bitwise its result."""
+    are redone by the scalar kernel; every other row already agrees with it to
+    rounding (both contract multiply-adds into FMAs, not always the same ones)."""
     from sbms_bench.kernels import TAYLOR_LIMIT, AttitudeKernel, _load_numba, fused_source, lane_source
 
     steps = 160
@@ -89,11 +90,24 @@ def test_vectorised_kernel_is_the_scalar_kernel_and_falls_back_on_large_incremen
                                                                               scalar_coarse)
     big = largest > TAYLOR_LIMIT
     assert 0 < big.sum() < 13
-    assert np.array_equal(lanes[~big], scalar[~big]) and np.array_equal(lanes_coarse[~big], scalar_coarse[~big])
+    assert np.all(angle_between(lanes[~big], scalar[~big]) < 1e-13)
+    assert np.all(angle_between(lanes_coarse[~big], scalar_coarse[~big]) < 1e-13)
     q, estimate = kernel(b, psif, q0)
     assert kernel.fallback_rows == big.sum()
-    assert np.array_equal(q, scalar)
-    np.testing.assert_array_equal(estimate, angle_between(scalar, scalar_coarse) / attitude.richardson_factor("magnus6"))
+    assert np.array_equal(q[big], scalar[big]) and np.array_equal(q[~big], lanes[~big])
+    both = np.where(big[:, None], scalar_coarse, lanes_coarse)
+    np.testing.assert_array_equal(estimate, angle_between(q, both) / attitude.richardson_factor("magnus6"))
+
+
+def test_a_row_does_not_depend_on_its_batch_beyond_rounding(paper, rng):
+    """Where a row lands (a SIMD lane, the scalar remainder, a padded block) changes
+    only the rounding; the same batch gives the same bits."""
+    X = rng.uniform(paper.lower, paper.upper, (11, paper.dim))
+    whole = paper.final_attitude(X)
+    assert np.array_equal(whole, paper.final_attitude(X))
+    for parts in ([1] * 11, [3, 5, 3], [2, 9]):
+        pieces = np.concatenate([paper.final_attitude(c) for c in np.split(X, np.cumsum(parts)[:-1])])
+        assert np.all(angle_between(pieces, whole) < 1e-13)
 
 
 def test_error_estimate_tracks_the_true_error_and_both_backends_agree(paper):

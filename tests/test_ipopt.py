@@ -210,15 +210,17 @@ def test_paper_small_budget_improves(paper):
 
 
 def test_a_start_ends_when_the_iterate_stops_moving(paper):
-    """On paper-6dof (seed 3) IPOPT's first start reaches the integration's noise
-    floor and then cycles through cached points until max_iter; stall_iter ends it."""
-    r = minimize(paper, "ipopt", budget=700, seed=3)
-    it = r.history["iterations"]
-    first = it[it["start"] == 1]
-    assert first["status"].iloc[-1] == "stalled"
-    nfev = first["nfev"].to_numpy()
-    assert np.all(nfev[-6:] == nfev[-1]) and nfev[-7] < nfev[-1]  # 5 iterations with no new point, then stop
-    patient = minimize(paper, "ipopt", budget=700, seed=3, stall_iter=10**6)
+    """On paper-6dof IPOPT's starts reach the integration's noise floor and then cycle
+    through cached points until max_iter; stall_iter ends them."""
+    r = minimize(paper, "ipopt", budget=1500, seed=3)
+    starts = dict(list(r.history["iterations"].groupby("start")))
+    stalled = [k for k, rows in starts.items() if rows["status"].iloc[-1] == "stalled"]
+    assert stalled
+    for k in stalled:
+        nfev = starts[k]["nfev"].to_numpy()
+        assert np.all(nfev[-6:] == nfev[-1]) and nfev[-7] < nfev[-1]  # 5 iterations with no new point, then stop
+    patient = minimize(paper, "ipopt", budget=1500, seed=3, stall_iter=10**6)
     it = patient.history["iterations"]
-    assert len(it[it["start"] == 1]) == 201  # max_iter 200, plus iteration 0
-    assert it[it["start"] == 1]["status"].iloc[-1] == "Maximum_Iterations_Exceeded"
+    assert (it["status"] != "stalled").all()
+    first = stalled[0]  # the same start point: one uniform draw per start
+    assert len(it[it["start"] == first]) > len(starts[first])

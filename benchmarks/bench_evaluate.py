@@ -58,7 +58,7 @@ def test_evaluate_scalar_kernel(benchmark, problem, batch):
     run()  # JIT / cache warm-up
     f = benchmark.pedantic(run, rounds=25, iterations=1, warmup_rounds=1)
     fixed = sbms_bench.get_problem("paper-6dof", max_steps=problem.steps)
-    np.testing.assert_array_equal(f, fixed.evaluate(batch))  # bitwise: same arithmetic
+    np.testing.assert_allclose(f, fixed.evaluate(batch), rtol=1e-12)  # same arithmetic up to FMA rounding
     record(benchmark, "scalar", f"ours: evaluate with the scalar fused kernel ({problem.steps} steps)", POP)
 
 

@@ -134,6 +134,8 @@ def _cos_small(x):
     return _sincos_small(x)[1]
 """
 _TRIG_CALL = re.compile(r"^(\w+) = math\.(sin|cos)\((\w+)\)$")
+
+
 def step_function(scheme: str, h: float) -> ca.Function:
     """SX function (q[4], omega at the m nodes of one step [3m]) -> q after the step."""
     from .attitude import SCHEMES, magnus_rotation
@@ -187,8 +189,6 @@ SIMD_WIDTH = 4  # doubles per vector as LLVM emits them here (AVX2; AVX-512 mach
 _TRIG_STATE = ("sp", "cp", "pp", "ang", "sq", "cq")
 QC = ["qcw", "qcx", "qcy", "qcz"]  # the double-step solution of the error estimate
 DQC = ["dcw", "dcx", "dcy", "dcz"]  # its increment over one double step
-
-
 IDENTITY = ("1.0", "0.0", "0.0", "0.0")
 
 
@@ -257,7 +257,9 @@ class _Parts:
         double step's nodes are interpolated, then the scheme's step of length 2h.
         Its half angle (up to ~0.33 at the default steps) goes to the Taylor
         series in both kernels, tracked in ``mc`` against COARSE_LIMIT: the series
-        is good to ~1e-10 there, plenty for an estimate."""
+        is good to ~1e-10 there, plenty for an estimate. Beyond it (over 2 rad per
+        double step) it is poor in both, where the estimate is far above any
+        tolerance anyway."""
         m = self.m
         src = [f"v{j}_{k}" for j in range(m) for k in range(3)] + [f"w{j}_{k}" for j in range(m) for k in range(3)]
         lines = []

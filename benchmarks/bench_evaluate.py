@@ -46,7 +46,7 @@ def test_evaluate_scalar_kernel(benchmark, problem, batch):
 
     import sbms_bench
 
-    kernel = _load_numba(fused_source(problem.robot, problem.traj, problem.scheme, problem.steps))
+    kernel = _load_numba(fused_source(problem.robot, problem.traj, problem.scheme))
     nodes, q0 = problem.nodes, np.asarray(problem.spec.q0, dtype=float)
 
     def run():  # the same work as evaluate without step doubling: with the estimate

@@ -136,16 +136,19 @@ def _cos_small(x):
 _TRIG_CALL = re.compile(r"^(\w+) = math\.(sin|cos)\((\w+)\)$")
 
 
-def step_function(scheme: str, h: float) -> ca.Function:
-    """SX function (q[4], omega at the m nodes of one step [3m]) -> q after the step."""
+def step_function(scheme: str, h: float | None = None) -> ca.Function:
+    """SX function (q[4], omega at the m nodes of one step [3m]) -> q after the
+    step of length h; with ``h=None`` the length is a third input (so that one
+    compiled kernel serves every step count)."""
     from .attitude import SCHEMES, magnus_rotation
     from .quaternion import qexp, qmul
 
     m = len(SCHEMES[scheme])
     q, w = ca.SX.sym("q", 4), ca.SX.sym("w", 3 * m)
-    theta = magnus_rotation(scheme, h, [tuple(w[3 * j + k] for k in range(3)) for j in range(m)])
+    length = ca.SX.sym("h") if h is None else h
+    theta = magnus_rotation(scheme, length, [tuple(w[3 * j + k] for k in range(3)) for j in range(m)])
     qn = qmul(tuple(q[k] for k in range(4)), qexp(theta, ca))
-    return ca.Function("step", [q, w], [ca.vertcat(*qn)])
+    return ca.Function("step", [q, w] + ([length] if h is None else []), [ca.vertcat(*qn)])
 
 
 def coefficient_function(traj: SinePolynomial) -> ca.Function:
@@ -204,14 +207,14 @@ def _product(q: list[str], d: list[str]) -> list[str]:
 class _Parts:
     """The traced pieces of the fused kernels, as scalar statement generators."""
 
-    def __init__(self, robot: Robot, traj: SinePolynomial, scheme: str, steps: int):
+    def __init__(self, robot: Robot, traj: SinePolynomial, scheme: str):
         from .attitude import SCHEMES, coarse_weights
 
         self.n, self.m = robot.n, len(SCHEMES[scheme])
         self.coef_fn, self.phase_fn = coefficient_function(traj), phase_function(traj)
         self.rate_fn = rate_from_trig_function(robot, traj)
-        self.step_fn = step_function(scheme, traj.tf / steps)
-        self.coarse_fn = step_function(scheme, 2.0 * traj.tf / steps)  # the double step of the estimate
+        self.step_fn = step_function(scheme)  # the step length is computed in the kernel
+        self.tf = float(traj.tf)
         self.weights = coarse_weights(scheme)
         self.amp = [float(a) for a in traj.amplitude]
         self.off = [float(c) + link.theta for c, link in zip(traj.centre, robot.links)]
@@ -268,16 +271,16 @@ class _Parts:
                 terms = " + ".join(f"{float(self.weights[c, j])!r} * {src[3 * j + k]}" for j in range(2 * m))
                 lines.append(f"u{c}_{k} = {terms}")
         return lines + self.step(list(IDENTITY), [f"u{c}_{k}" for c in range(m) for k in range(3)],
-                                 [f"cn{k}" for k in range(4)], track="mc", fn=self.coarse_fn, prefix="t_")
+                                 [f"cn{k}" for k in range(4)], track="mc", length="h2", prefix="t_")
 
-    def step(self, q: list[str], w: list[str], out: list[str], track: str | None, fn=None,
+    def step(self, q: list[str], w: list[str], out: list[str], track: str | None, length="h",
              prefix="s_") -> list[str]:
         """The Magnus step. Its half-angle sine and cosine are small-angle too
         (|theta| / 2 is up to ~0.17 at the default steps): the Taylor series, with
         libm above TAYLOR_LIMIT (``track=None``, scalar kernel) or the argument
         tracked in the variable named by ``track``."""
         lines = []
-        for line in codegen.scalar_block(fn or self.step_fn, [q, w], [out], prefix):
+        for line in codegen.scalar_block(self.step_fn, [q, w, [length]], [out], prefix):
             call = _TRIG_CALL.match(line)
             if call is None:
                 lines.append(line)
@@ -291,13 +294,13 @@ class _Parts:
         return lines
 
 
-def fused_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> str:
+def fused_source(robot: Robot, traj: SinePolynomial, scheme: str) -> str:
     """Numba kernel (B, PSIF, S, q0, out, coarse): the final base quaternion of
     every individual, and that of the error estimate's double steps
     (attitude.integrate_with_estimate), trajectory + base rate + Magnus steps in
     one loop, one individual at a time, libm wherever an increment is too large
     for the Taylor series."""
-    p = _Parts(robot, traj, scheme, steps)
+    p = _Parts(robot, traj, scheme)
     n, m = p.n, p.m
     head = p.head(p.coefs) + [f"{v}{i} = 0.0" for i in range(n) for v in _TRIG_STATE]
     body: list[str] = [f"exact = st % {ANCHOR_EVERY} == 0"]
@@ -318,7 +321,7 @@ def fused_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) ->
     body += [f"v{j}_{k} = w{j}_{k}" for j in range(m) for k in range(3)]
     lines = ["import math", "from numba import njit", _SINCOS, "",
              "@njit(cache=True, fastmath={\"contract\"})", "def kernel(B, PSIF, S, q0, out, coarse):",
-             f"    nsteps = S.shape[0] // {m}",
+             f"    nsteps = S.shape[0] // {m}", f"    h = {p.tf!r} / nsteps", f"    h2 = {2 * p.tf!r} / nsteps",
              "    for i in range(B.shape[0]):"]
     lines += [f"        {line}" for line in head]
     lines += [f"        {q} = q0[{k}]" for k, q in enumerate(qs)] + [f"        {q} = q0[{k}]" for k, q in enumerate(QC)]
@@ -334,7 +337,7 @@ def fused_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) ->
     return "\n".join(lines) + "\n"
 
 
-def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> str:
+def lane_source(robot: Robot, traj: SinePolynomial, scheme: str) -> str:
     """Numba kernel (B, PSIF, S, q0, out, coarse, largest): as :func:`fused_source`,
     but ``LANES`` individuals advance together, step by step, so that LLVM
     vectorises the work across individuals (SIMD). Per step: exact trig at
@@ -352,7 +355,7 @@ def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> 
     24 % faster), so where a row lands (a SIMD lane or the scalar remainder)
     changes its result by rounding only (~1e-15); the same batch gives the same
     bits."""
-    p = _Parts(robot, traj, scheme, steps)
+    p = _Parts(robot, traj, scheme)
     n, m = p.n, p.m
     qs = ["qw", "qx", "qy", "qz"]
     trig = [f"{v}{i}" for i in range(n) for v in _TRIG_STATE]
@@ -393,7 +396,7 @@ def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, steps: int) -> 
     src = ["import math", "import numpy as np", "from numba import njit", _SINCOS, "",
            '@njit(cache=True, fastmath={"contract"}, error_model="numpy")',
            "def kernel(B, PSIF, S, q0, out, coarse, largest):",
-           f"    nsteps = S.shape[0] // {m}",
+           f"    nsteps = S.shape[0] // {m}", f"    h = {p.tf!r} / nsteps", f"    h2 = {2 * p.tf!r} / nsteps",
            f"    Z = np.empty({len(slot) * LANES})",
            f"    for blk in range(0, B.shape[0], {LANES}):",
            f"        lanes = min({LANES}, B.shape[0] - blk)"]
@@ -430,7 +433,7 @@ class AttitudeKernel:
         from .attitude import nodes, richardson_factor
 
         self.nodes = np.ascontiguousarray(nodes(scheme, steps))
-        self._task = (robot, traj, scheme, steps)
+        self._task = (robot, traj, scheme)  # the kernels take any step count: nodes and h come at run time
         self._factor = richardson_factor(scheme)
         self._kernel = _load_numba(lane_source(*self._task))
         self._scalar = None

@@ -83,10 +83,10 @@ def test_vectorised_kernel_is_the_scalar_kernel_and_falls_back_on_large_incremen
     q0 = np.asarray(paper.spec.q0, dtype=float)
     kernel = AttitudeKernel(paper.robot, paper.traj, paper.scheme, steps)
     lanes, lanes_coarse, largest = np.empty((13, 4)), np.empty((13, 4)), np.empty(13)
-    _load_numba(lane_source(paper.robot, paper.traj, paper.scheme, steps))(b, psif, kernel.nodes, q0, lanes,
+    _load_numba(lane_source(paper.robot, paper.traj, paper.scheme))(b, psif, kernel.nodes, q0, lanes,
                                                                              lanes_coarse, largest)
     scalar, scalar_coarse = np.empty((13, 4)), np.empty((13, 4))
-    _load_numba(fused_source(paper.robot, paper.traj, paper.scheme, steps))(b, psif, kernel.nodes, q0, scalar,
+    _load_numba(fused_source(paper.robot, paper.traj, paper.scheme))(b, psif, kernel.nodes, q0, scalar,
                                                                               scalar_coarse)
     big = largest > TAYLOR_LIMIT
     assert 0 < big.sum() < 13

@@ -5,11 +5,11 @@ The search runs in ``[0, 1]^dim``, mapped affinely onto the problem's bounds
 are kept inside ``[0, 1]`` by pycma's ``BoundTransform`` transformation
 (identity inside, quadratic near the bounds, periodic beyond), applied here to the
 whole population at once: pycma applies it one candidate at a time, which cost
-about 0.3 ms per generation, a tenth of a generation's evaluations on
+about 0.3 ms per generation, a third of a generation's evaluations on
 ``paper-6dof``. The strategy itself runs unbounded, in the genotype, with what
 ``BoundTransform`` would have set (initial mean ``inverse(x0)``, ``maxstd`` a
 third of the range); the candidates are the same as pycma's own bound handling
-gives (tests/test_cmaes.py compares them) except where candidates coincide on
+gives (tests/test_de_cmaes_pso.py compares them) except where candidates coincide on
 a bound, where pycma looks the genotype up by phenotype and we need not.
 
 pycma draws its samples from numpy's *global* RNG and reseeds it

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .quaternion import qexp, qmul
+from .quaternion import angle_between, qexp, qmul
 
 SCHEMES = {
     "magnus4": np.array([0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0]),
@@ -111,8 +111,6 @@ def integrate_with_estimate(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 
         coarse = np.stack(qmul(tuple(coarse.T), qexp(theta, np)), axis=-1)
     else:
         coarse = integrate(scheme, tf, virtual, q0)
-    from .quaternion import angle_between
-
     return fine, angle_between(fine, coarse) / richardson_factor(scheme)
 
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from . import codegen
 from .model import Robot, base_angular_velocity
+from .quaternion import angle_between
 from .trajectory import SinePolynomial, joint_state
 
 _LOADED: dict[str, object] = {}
@@ -440,8 +441,6 @@ class AttitudeKernel:
         self.fallback_rows = 0  # rows redone by the scalar kernel so far
 
     def __call__(self, b: np.ndarray, psif: np.ndarray, q0) -> tuple[np.ndarray, np.ndarray]:
-        from .quaternion import angle_between
-
         b, psif = np.ascontiguousarray(b, dtype=float), np.ascontiguousarray(psif, dtype=float)
         q0 = np.asarray(q0, dtype=float)
         pop = b.shape[0]

@@ -382,14 +382,13 @@ def lane_source(robot: Robot, traj: SinePolynomial, scheme: str) -> str:
         nodes += p.rate(j, rates[3 * j:3 * j + 3])
     nodes += p.step([z(q) for q in qs], rates, [f"n{k}" for k in range(4)], track="mx")
     nodes += [f"{z(q)} = n{k}" for k, q in enumerate(qs)]
-    nodes += [f"{z(w)} = {w}" for w in rates]
+    nodes += [f"{z(w)} = {w}" for w in rates] + [f"{z(v)} = {v}" for v in trig + ["mx"]]
     # the double step's increment, in a loop of its own (in the loop above it stopped
-    # LLVM from vectorising); computed every step, used on odd ones
+    # LLVM from vectorising); computed every step, applied to qc on odd ones
     estimate = [f"{v} = {z(v)}" for v in prev + rates + ["mc"]] + p.coarse()
     estimate += [f"{z(d)} = cn{k}" for k, d in enumerate(DQC)] + [f"{z(v)} = {w}" for v, w in zip(prev, rates)]
     estimate += [f"{z('mc')} = mc"]
     product = _product([z(v) for v in QC], [z(v) for v in DQC])
-    nodes += [f"{z(v)} = {v}" for v in trig + ["mx"]]
 
     def loop(indent: str, lines: list[str]) -> list[str]:
         return [f"{indent}for l in range(lanes):", f"{indent}    i = blk + l"] + [f"{indent}    {x}" for x in lines]
@@ -427,8 +426,8 @@ class AttitudeKernel:
     with an error estimate per individual (rad; see attitude.integrate_with_estimate).
 
     The vectorised kernel does the work; rows whose trig increments are too large
-    for its Taylor series (only with very coarse steps) are redone by the scalar
-    kernel, compiled on first need."""
+    for its Taylor series (coarse steps, or the corners of the box) are redone by
+    the scalar kernel, compiled on first need."""
 
     def __init__(self, robot: Robot, traj: SinePolynomial, scheme: str, steps: int):
         from .attitude import nodes, richardson_factor

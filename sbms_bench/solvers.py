@@ -211,17 +211,20 @@ class Budget:
         X = np.array(X, dtype=float, ndmin=2)
         if X.ndim != 2 or X.shape[1] != self.dim:
             raise SolverError(f"solver asked to evaluate an array of shape {X.shape}; expected (pop, {self.dim})")
-        if np.any(X < self.lower) or np.any(X > self.upper) or not np.all(np.isfinite(X)):
+        # one pass: NaN fails both comparisons, so this also refuses NaN and +-inf
+        if not ((X >= self.lower) & (X <= self.upper)).all():
             raise SolverError("solver asked to evaluate a point outside the bounds")
         if self.remaining <= 0:
             raise BudgetExhausted
         take = min(len(X), self.remaining)
         t0 = time.perf_counter()
-        f = np.asarray(self.problem.evaluate(X[:take]), dtype=float).reshape(take)
+        f = np.array(self.problem.evaluate(X[:take]), dtype=float).reshape(take)  # ours, not a view
         self.eval_time += time.perf_counter() - t0
-        f = np.where(np.isnan(f), np.inf, f)  # a NaN objective never counts as best
+        nan = np.isnan(f)
+        if nan.any():  # a NaN objective never counts as best
+            f = np.where(nan, np.inf, f)
         self._trace[self.nfev:self.nfev + take] = np.minimum.accumulate(np.minimum(f, self.best_f))
-        k = int(np.argmin(f))
+        k = int(f.argmin())
         if f[k] < self.best_f:
             self.best_f, self.best_x = float(f[k]), X[k].copy()
         self.nfev += take

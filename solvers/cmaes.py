@@ -85,20 +85,17 @@ def cmaes(problem, rng, sigma0=0.3, population=None, restarts=0):
 
 def into_box(G: np.ndarray, box) -> np.ndarray:
     """pycma's ``BoxConstraintsLinQuadTransformation`` (``box``) applied to every
-    row of G: the same float operations in the same order, on the whole array."""
+    row of G: the same float operations in the same order, on the whole array
+    (``np.where`` rather than masked assignment: a third of the time)."""
     y = np.array(G, dtype=float)
-    lb, ub, al, au = (np.broadcast_to(a, y.shape) for a in (box._lb, box._ub, box._al, box._au))
+    lb, ub, al, au = box._lb, box._ub, box._al, box._au
     idx = (y < lb - 2 * al - (ub - lb) / 2.0) | (y > ub + 2 * au + (ub - lb) / 2.0)
     if idx.any():  # shift by whole periods into [lb - 2 al - (ub - lb) / 2, ...)
-        r = 2 * (ub[idx] - lb[idx] + al[idx] + au[idx])
-        s = lb[idx] - 2 * al[idx] - (ub[idx] - lb[idx]) / 2.0
+        lb_, ub_, al_, au_ = (np.broadcast_to(a, y.shape)[idx] for a in (lb, ub, al, au))
+        r = 2 * (ub_ - lb_ + al_ + au_)
+        s = lb_ - 2 * al_ - (ub_ - lb_) / 2.0
         y[idx] -= r * ((y[idx] - s) // r)
-    idx = y > ub + au  # mirror
-    y[idx] -= 2 * (y[idx] - ub[idx] - au[idx])
-    idx = y < lb - al
-    y[idx] += 2 * (lb[idx] - al[idx] - y[idx])
-    idx = y < lb + al  # quadratic margins
-    y[idx] = lb[idx] + (y[idx] - (lb[idx] - al[idx])) ** 2 / 4 / al[idx]
-    idx = y > ub - au
-    y[idx] = ub[idx] - (y[idx] - (ub[idx] + au[idx])) ** 2 / 4 / au[idx]
-    return y
+    y = np.where(y > ub + au, y - 2 * (y - ub - au), y)  # mirror
+    y = np.where(y < lb - al, y + 2 * (lb - al - y), y)
+    y = np.where(y < lb + al, lb + (y - (lb - al)) ** 2 / 4 / al, y)  # quadratic margins
+    return np.where(y > ub - au, ub - (y - (ub + au)) ** 2 / 4 / au, y)

@@ -92,22 +92,22 @@ class _Run:
 
     def point(self, z) -> tuple[bytes, np.ndarray]:
         """(cache key, x) of IPOPT's z."""
-        z = np.asarray(z, dtype=float).reshape(self.dim)
+        z = np.frombuffer(z, dtype=float)
         # IPOPT keeps iterates strictly inside [0, 1] (bound_relax_factor = 0); the
         # clip only guards the last bit of rounding in lower + z * scale.
         x = np.clip(self.lower + np.clip(z, 0.0, 1.0) * self.scale, self.problem.lower, self.problem.upper)
         return x.tobytes(), x  # keyed by x: z a few ulps apart can round to the same x
 
     def guarded(self, cache, z, compute, fail):
-        """``compute(x)`` at the point z, once per point of a start; after the budget
-        is spent (or anything failed) only ``fail`` (NaN), so IPOPT ends quickly."""
+        """``compute(x)`` at the point z (IPOPT's buffer), once per point of a start;
+        after the budget is spent (or anything failed) only ``fail`` (NaN), so IPOPT
+        ends quickly."""
         if self.stop:
             return fail
-        values = z.nonzeros()  # z is a DM; a tuple of its floats is the cheapest key
-        key = self.keys.get(zkey := tuple(values))
+        key = self.keys.get(zkey := bytes(z))
         if key in cache:
             return cache[key]
-        key, x = self.point(values)
+        key, x = self.point(z)
         self.keys[zkey] = key
         if key not in cache:
             try:
@@ -140,6 +140,15 @@ def _dense(rows, cols):
     return ca.Sparsity.dense(rows, cols)
 
 
+# The callbacks use CasADi's copy-free interface (``eval_buffer``: the nonzeros of
+# every input and output as raw buffers, column-major; None for an output nobody
+# asked for): a DM in and out cost about 15 us per call, and IPOPT calls the
+# objective about nine times per iteration, mostly for points it already has.
+def _write(buffer, values) -> None:
+    if buffer is not None:
+        np.frombuffer(buffer, dtype=float)[:] = values
+
+
 class _Hessian(ca.Callback):
     """d/dz of the gradient callback: inputs (z, f, g), outputs (H, 0)."""
 
@@ -162,10 +171,15 @@ class _Hessian(ca.Callback):
         d = self.run.dim
         return [_dense(d, d), _dense(d, 1)][i]
 
-    def eval(self, arg):
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
         run = self.run
         h = run.guarded(run.hessians, arg[0], run.hessian, np.full((run.dim, run.dim), np.nan))
-        return [ca.DM(h), ca.DM.zeros(run.dim, 1)]
+        _write(res[0], h.ravel(order="F"))
+        _write(res[1], 0.0)
+        return 0
 
 
 class _Gradient(ca.Callback):
@@ -189,10 +203,13 @@ class _Gradient(ca.Callback):
     def get_sparsity_out(self, i):
         return _dense(1, self.run.dim)
 
-    def eval(self, arg):
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
         run = self.run
-        g = run.guarded(run.gradients, arg[0], run.grad, np.full(run.dim, np.nan))
-        return [ca.DM(g).T]
+        _write(res[0], run.guarded(run.gradients, arg[0], run.grad, np.full(run.dim, np.nan)))
+        return 0
 
     def has_jacobian(self):
         return self.hessian is not None
@@ -222,9 +239,13 @@ class _Objective(ca.Callback):
     def get_sparsity_out(self, i):
         return _dense(1, 1)
 
-    def eval(self, arg):
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
         run = self.run
-        return [run.guarded(run.values, arg[0], run.value, np.nan)]
+        _write(res[0], run.guarded(run.values, arg[0], run.value, np.nan))
+        return 0
 
     def has_jacobian(self):
         return True
@@ -244,6 +265,7 @@ class _Iterations(ca.Callback):
         ca.Callback.__init__(self)
         self.run = run
         self.start, self.rows = 0, []
+        self.f_index = ca.nlpsol_out().index("f")
         self.construct("ipopt_iterations", {})
 
     def get_n_in(self):
@@ -259,15 +281,16 @@ class _Iterations(ca.Callback):
         return "ret"
 
     def get_sparsity_in(self, i):
-        name = ca.nlpsol_out(i)
-        if name in ("x", "lam_x"):
-            return _dense(self.run.dim, 1)
-        return _dense(1, 1) if name == "f" else ca.Sparsity(0, 0)
+        return _dense(1, 1) if ca.nlpsol_out(i) == "f" else ca.Sparsity(0, 0)  # only f is used
 
-    def eval(self, arg):
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
         run = self.run
         try:
-            run.problem.log_iteration(start=self.start, ipopt_iter=len(self.rows), obj=float(arg[1]))
+            obj = float(np.frombuffer(arg[self.f_index], dtype=float)[0])
+            run.problem.log_iteration(start=self.start, ipopt_iter=len(self.rows), obj=obj)
             self.rows.append(run.problem.iterations[-1])
         except BaseException as exc:
             run.stop, run.error = True, run.error or exc
@@ -276,7 +299,8 @@ class _Iterations(ca.Callback):
             run.stalled = run.still >= run.stall_iter
         else:
             run.still, run.last_nfev = 0, run.problem.nfev
-        return [1 if run.stop or run.stalled else 0]
+        _write(res[0], 1.0 if run.stop or run.stalled else 0.0)
+        return 0
 
 
 @register_solver(
@@ -301,6 +325,7 @@ def ipopt(problem, rng, max_iter=200, tol=1e-10, hessian="limited-memory", gradi
     solver = ca.nlpsol("ipopt_multistart", "ipopt", {"x": z, "f": objective(z)}, {
         "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
         "ipopt.max_iter": max_iter, "ipopt.tol": tol, "ipopt.hessian_approximation": hessian,
+        "ipopt.limited_memory_aug_solver": "extended",
         "ipopt.bound_relax_factor": 0.0,  # iterates stay inside the box: evaluate refuses points outside
         "iteration_callback": iterations, "error_on_fail": False, "show_eval_warnings": False,
     })

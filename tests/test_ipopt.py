@@ -118,6 +118,21 @@ def test_sphere_12d_solved_within_20000():
     assert first["status"].iloc[-1] == "Solve_Succeeded"
 
 
+def test_exact_hessian_converges_like_newton():
+    """A wrong Hessian (say, transposed blocks or stale values) would cost IPOPT its
+    fast local convergence: with the exact one it needs far fewer iterations than
+    with L-BFGS, and the objective it reports is the one the framework recorded."""
+    rosenbrock = sbms_bench.get_problem("rosenbrock", dim=5)
+    firsts = {}
+    for hessian in ("exact", "limited-memory"):
+        r = minimize(rosenbrock, "ipopt", budget=20_000, seed=1, hessian=hessian)
+        first = r.history["iterations"].query("start == 1")
+        assert first["status"].iloc[-1] == "Solve_Succeeded" and first["best"].iloc[-1] < 1e-14
+        assert first["obj"].iloc[-1] == pytest.approx(first["best"].iloc[-1], rel=1e-6, abs=1e-16)
+        firsts[hessian] = len(first)
+    assert firsts["exact"] < 0.6 * firsts["limited-memory"]
+
+
 @pytest.mark.parametrize("hessian", ["limited-memory", "exact"])
 @pytest.mark.parametrize("budget", [1, 7, 1237])
 def test_budget_never_exceeded_and_framework_knows(hessian, budget):

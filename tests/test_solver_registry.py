@@ -13,6 +13,18 @@ from sbms_bench.solvers import (
 )
 
 
+def test_package_exports_the_solver_entry_points():
+    import sbms_bench
+
+    assert sbms_bench.minimize is minimize
+    assert sbms_bench.register_solver is register_solver
+    assert sbms_bench.SolverError is SolverError
+    r = sbms_bench.minimize("sphere", "random", budget=20, seed=3)
+    assert r.nfev == 20
+    with pytest.raises(AttributeError, match="no attribute 'minimise'"):
+        sbms_bench.minimise
+
+
 def test_duplicate_solver_name_is_an_error():
     with pytest.raises(SolverError, match="already registered"):
         @register_solver("random")
@@ -78,8 +90,22 @@ def test_budget_cuts_the_last_batch_and_records_only_what_was_evaluated():
         tracked.evaluate(np.full((20, 2), 0.25))
     assert tracked.nfev == 25 and problem.calls == [20, 5]
     assert tracked.best_f == 0.5
-    with pytest.raises(SolverError, match="outside the bounds"):
-        Budget(problem, 5).evaluate(np.full((1, 2), 1.5))
+    for bad in (1.5, -0.1, np.nan, np.inf, -np.inf):
+        with pytest.raises(SolverError, match="outside the bounds"):
+            Budget(problem, 5).evaluate(np.array([[0.5, bad]]))
+
+
+def test_nan_objectives_never_count_as_best():
+    class Problem:
+        dim, lower, upper = 1, np.zeros(1), np.ones(1)
+
+        def evaluate(self, X):
+            return np.where(X[:, 0] < 0.5, np.nan, X[:, 0])
+
+    tracked = Budget(Problem(), 10)
+    f = tracked.evaluate(np.array([[0.1], [0.9], [0.2]]))
+    assert f.tolist() == [np.inf, 0.9, np.inf]
+    assert tracked.best_f == 0.9 and tracked.trace().tolist() == [np.inf, 0.9, 0.9]
 
 
 def test_user_objects_with_the_problem_api_are_accepted():

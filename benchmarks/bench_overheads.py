@@ -7,10 +7,16 @@ Run: python -m pytest benchmarks/bench_overheads.py --benchmark-only -p no:cache
   i.e. everything the runner adds: process start-up, pickling, record writing,
   idle workers at the end of the sweep
 * speed-up = sweep elapsed with 1 worker / with 2 workers (same suite)
+* library floors: what pycma and IPOPT cost per generation / iteration on their
+  own (a trivial objective), timed beside the paper objective's work for one
+  generation / iteration; floor / (floor + objective) bounds the overhead of
+  cmaes and ipopt from below, whatever the glue around them
 """
 
+import math
 import time
 
+import numpy as np
 import pytest
 
 from sbms_bench.solvers import available_solvers, minimize
@@ -68,3 +74,83 @@ def test_runner_overhead_and_speedup(benchmark, tmp_path, problem):
     benchmark.extra_info.update({"overhead_1": overhead1, "overhead_2": overhead2, "speedup": speedup})
     print(f"\nsweep of 8 runs: 1 worker {one[0]:.2f} s (overhead {overhead1:.1%}), "
           f"2 workers {two[0]:.2f} s (overhead {overhead2:.1%}), speed-up {speedup:.2f}x")
+
+
+DIM = 12
+POPSIZE = 4 + int(3 * math.log(DIM))  # pycma's default, as cmaes uses it
+FLOORS: dict = {}
+
+
+def _pycma_generations(generations=300):
+    import cma
+
+    es = cma.CMAEvolutionStrategy(np.full(DIM, 0.5), 0.3, {
+        "popsize": POPSIZE, "seed": 5, "maxiter": math.inf, "maxfevals": math.inf, "tolfun": 0, "tolx": 0,
+        "tolfunhist": 0, "tolstagnation": math.inf, "tolflatfitness": math.inf,
+        "verbose": -9, "verb_log": 0, "verb_disp": 0, "verb_time": False})
+    values = np.random.default_rng(0).random((generations, POPSIZE))
+    saved = np.random.get_state()
+    try:
+        for f in values:
+            es.stop()
+            es.tell(es.ask(), f.tolist())
+    finally:
+        np.random.set_state(saved)
+
+
+def _ipopt_iterations():
+    import casadi as ca
+
+    z = ca.SX.sym("z", DIM)
+    rosenbrock = sum(100 * (z[i + 1] - z[i] ** 2) ** 2 + (1 - z[i]) ** 2 for i in range(DIM - 1))
+    solver = ca.nlpsol("floor", "ipopt", {"x": z, "f": rosenbrock}, {  # the options solvers/ipopt.py sets
+        "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
+        "ipopt.hessian_approximation": "limited-memory", "ipopt.limited_memory_aug_solver": "extended",
+        "ipopt.bound_relax_factor": 0.0})
+    solver(x0=np.full(DIM, 0.3), lbx=-2.0, ubx=2.0)
+    return solver.stats()["iter_count"]
+
+
+def test_floor_pycma_generation(benchmark):
+    benchmark.pedantic(_pycma_generations, rounds=5, iterations=1, warmup_rounds=1)
+    FLOORS["pycma"] = benchmark.stats.stats.median / 300
+
+
+def test_floor_paper_generation(benchmark, problem):
+    X = np.random.default_rng(1).uniform(problem.lower, problem.upper, (POPSIZE, DIM))
+    problem.evaluate(X)
+    benchmark.pedantic(problem.evaluate, args=(X,), rounds=200, iterations=1, warmup_rounds=5)
+    FLOORS["paper generation"] = benchmark.stats.stats.median
+
+
+def test_floor_ipopt_iteration(benchmark):
+    iterations = _ipopt_iterations()
+    benchmark.pedantic(_ipopt_iterations, rounds=5, iterations=1, warmup_rounds=1)
+    FLOORS["ipopt"] = benchmark.stats.stats.median / iterations
+
+
+def test_floor_paper_iteration(benchmark, problem):
+    """One value and one AD gradient on one point: what an L-BFGS iteration of
+    ipopt needs at the least (it often needs more values for its line search)."""
+    import casadi as ca
+
+    from sbms_solvers.ipopt import _gradient_function
+
+    gradient = _gradient_function(problem.casadi_objective)
+    x = np.random.default_rng(2).uniform(problem.lower, problem.upper, DIM)
+
+    def iteration():
+        problem.evaluate(x[None, :])
+        np.asarray(gradient(ca.DM(x)))
+
+    iteration()
+    benchmark.pedantic(iteration, rounds=100, iterations=1, warmup_rounds=3)
+    FLOORS["paper iteration"] = benchmark.stats.stats.median
+    if {"pycma", "paper generation", "ipopt"} <= FLOORS.keys():
+        cma_floor = FLOORS["pycma"] / (FLOORS["pycma"] + FLOORS["paper generation"])
+        ipopt_floor = FLOORS["ipopt"] / (FLOORS["ipopt"] + FLOORS["paper iteration"])
+        benchmark.extra_info.update({"cmaes_floor": cma_floor, "ipopt_floor": ipopt_floor})
+        print(f"\npycma ask+tell+stop {FLOORS['pycma'] * 1e3:.3f} ms/generation vs paper objective "
+              f"{FLOORS['paper generation'] * 1e3:.3f} ms for its {POPSIZE} candidates: overhead >= {cma_floor:.1%}"
+              f"\nIPOPT (L-BFGS, no callbacks) {FLOORS['ipopt'] * 1e3:.3f} ms/iteration vs one value + gradient "
+              f"{FLOORS['paper iteration'] * 1e3:.3f} ms: overhead >= {ipopt_floor:.1%}")

@@ -140,16 +140,22 @@ def _dense(rows, cols):
     return ca.Sparsity.dense(rows, cols)
 
 
-# The callbacks use CasADi's copy-free interface (``eval_buffer``: the nonzeros of
-# every input and output as raw buffers, column-major; None for an output nobody
-# asked for): a DM in and out cost about 15 us per call, and IPOPT calls the
-# objective about nine times per iteration, mostly for points it already has.
+class _BufferCallback(ca.Callback):
+    """A callback on CasADi's copy-free interface: ``eval_buffer`` gets the
+    nonzeros of every input and output as raw buffers (column-major; None for an
+    output nobody asked for). A DM in and out costs about 15 us more per call,
+    and IPOPT calls the objective about nine times per iteration."""
+
+    def has_eval_buffer(self):
+        return True
+
+
 def _write(buffer, values) -> None:
     if buffer is not None:
         np.frombuffer(buffer, dtype=float)[:] = values
 
 
-class _Hessian(ca.Callback):
+class _Hessian(_BufferCallback):
     """d/dz of the gradient callback: inputs (z, f, g), outputs (H, 0)."""
 
     def __init__(self, run: _Run):
@@ -171,9 +177,6 @@ class _Hessian(ca.Callback):
         d = self.run.dim
         return [_dense(d, d), _dense(d, 1)][i]
 
-    def has_eval_buffer(self):
-        return True
-
     def eval_buffer(self, arg, res):
         run = self.run
         h = run.guarded(run.hessians, arg[0], run.hessian, np.full((run.dim, run.dim), np.nan))
@@ -182,7 +185,7 @@ class _Hessian(ca.Callback):
         return 0
 
 
-class _Gradient(ca.Callback):
+class _Gradient(_BufferCallback):
     """The Jacobian (a row) of the objective callback: inputs (z, f), output df/dz."""
 
     def __init__(self, run: _Run):
@@ -203,9 +206,6 @@ class _Gradient(ca.Callback):
     def get_sparsity_out(self, i):
         return _dense(1, self.run.dim)
 
-    def has_eval_buffer(self):
-        return True
-
     def eval_buffer(self, arg, res):
         run = self.run
         _write(res[0], run.guarded(run.gradients, arg[0], run.grad, np.full(run.dim, np.nan)))
@@ -218,7 +218,7 @@ class _Gradient(ca.Callback):
         return self.hessian
 
 
-class _Objective(ca.Callback):
+class _Objective(_BufferCallback):
     """f(z) = problem.evaluate(lower + z * scale): every value IPOPT sees is counted."""
 
     def __init__(self, run: _Run):
@@ -239,9 +239,6 @@ class _Objective(ca.Callback):
     def get_sparsity_out(self, i):
         return _dense(1, 1)
 
-    def has_eval_buffer(self):
-        return True
-
     def eval_buffer(self, arg, res):
         run = self.run
         _write(res[0], run.guarded(run.values, arg[0], run.value, np.nan))
@@ -254,7 +251,7 @@ class _Objective(ca.Callback):
         return self.gradient
 
 
-class _Iterations(ca.Callback):
+class _Iterations(_BufferCallback):
     """IPOPT's iteration callback: one history row per IPOPT iteration, written
     live (so nfev and best are those at that iteration); returns 1 (stop) once
     the budget is spent, or once ``stall_iter`` iterations in a row evaluated no
@@ -282,9 +279,6 @@ class _Iterations(ca.Callback):
 
     def get_sparsity_in(self, i):
         return _dense(1, 1) if ca.nlpsol_out(i) == "f" else ca.Sparsity(0, 0)  # only f is used
-
-    def has_eval_buffer(self):
-        return True
 
     def eval_buffer(self, arg, res):
         run = self.run

@@ -48,10 +48,7 @@ class ProblemEntry:
     @property
     def label(self) -> str:
         """Readable and unique: name plus options, e.g. ``rastrigin[dim=12]``."""
-        if not self.options:
-            return self.name
-        opts = ",".join(f"{k}={_fmt(v)}" for k, v in sorted(self.options.items()))
-        return f"{self.name}[{opts}]"
+        return _label(self.name, self.options)
 
 
 @dataclass(frozen=True)
@@ -66,10 +63,13 @@ class SolverEntry:
 
     @property
     def label(self) -> str:
-        if not self.options:
-            return self.name
-        opts = ",".join(f"{k}={_fmt(v)}" for k, v in sorted(self.options.items()))
-        return f"{self.name}[{opts}]"
+        return _label(self.name, self.options)
+
+
+def _label(name: str, options: dict) -> str:
+    if not options:
+        return name
+    return f"{name}[{','.join(f'{k}={_fmt(v)}' for k, v in sorted(options.items()))}]"
 
 
 def _fmt(v) -> str:

@@ -6,6 +6,7 @@ and the CLI turns it into a one-line message with exit status 2.
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -35,11 +36,48 @@ def read_toml(path: Path) -> dict:
         raise ProblemFileError(path, "(syntax)", str(exc)) from None
 
 
-class _Fields:
-    """Typed access to a TOML table, reporting errors by dotted field name."""
+# The fields each table of a problem or robot file may have. Anything else is an
+# error (a misspelt field would otherwise be ignored and its default used).
+# Angles: ``X_deg`` in degrees or ``X`` in radians.
+FIELDS = {
+    # problem files (problems/*.toml)
+    "problem": ("name", "description", "kind", "robot", "task", "objective", "bounds", "success", "integration"),
+    "task": ("tf", "phi0_deg", "phi0", "q0", "qd", "ee_target", "ee_displacement", "unreachable_target",
+             "phid_deg", "phid", "paper_ee_initial", "paper_ee_target"),
+    "objective": ("K_Q", "K_phi", "K_pe"),
+    "bounds": ("b7", "b6"),
+    "success": ("ee_tolerance", "attitude_tolerance_deg"),
+    "integration": ("scheme", "steps", "tolerance", "max_steps"),
+    # robot files (problems/robots/*.toml)
+    "robot": ("name", "description", "base", "links", "end_effector"),
+    "base": ("mass", "inertia", "mount"),
+    "dh": ("theta_deg", "theta", "d", "a", "alpha_deg", "alpha"),  # [base.mount] and [links.dh]
+    "links": ("name", "parent", "dh", "mass", "com", "inertia", "limits_deg", "limits"),
+    "end_effector": ("link", "offset"),
+}
 
-    def __init__(self, source, table: dict, prefix: str = ""):
+
+def _suggest(name: str, known: tuple[str, ...]) -> str:
+    """'; did you mean X?' with the closest known name, else '; known: [...]'."""
+    lower = {k.lower(): k for k in known}
+    close = difflib.get_close_matches(name.lower(), list(lower), n=1)
+    if not close:  # e.g. tfinal -> tf: too short for difflib's ratio, but a prefix
+        close = sorted((k for k in lower if len(k) > 1 and name.lower().startswith(k)), key=len)[-1:]
+    return f"; did you mean {lower[close[0]]!r}?" if close else f"; known: {list(known)}"
+
+
+class _Fields:
+    """Typed access to a TOML table, reporting errors by dotted field name.
+
+    ``known``: the table's field names (see FIELDS); any other key is an error.
+    """
+
+    def __init__(self, source, table: dict, prefix: str = "", known: tuple[str, ...] | None = None):
         self.source, self.table, self.prefix = source, table, prefix
+        if known is not None:
+            unknown = [key for key in table if key not in known]
+            if unknown:
+                self.fail(unknown[0], f"unknown field{_suggest(unknown[0], known)}")
 
     def name(self, key: str) -> str:
         return f"{self.prefix}{key}"
@@ -50,11 +88,11 @@ class _Fields:
     def has(self, key: str) -> bool:
         return key in self.table
 
-    def sub(self, key: str, required: bool = True) -> "_Fields":
+    def sub(self, key: str, known: tuple[str, ...], required: bool = True) -> "_Fields":
         value = self.table.get(key, None if required else {})
         if not isinstance(value, dict):
             self.fail(key, "missing table" if value is None else "must be a table")
-        return _Fields(self.source, value, f"{self.name(key)}.")
+        return _Fields(self.source, value, f"{self.name(key)}.", known)
 
     def number(self, key: str, default: Any = None, positive: bool = False) -> float:
         if key not in self.table:
@@ -113,7 +151,7 @@ def _inertia(fields: _Fields, key: str) -> tuple:
 
 
 def _dh(fields: _Fields, key: str) -> tuple[float, float, float, float]:
-    t = fields.sub(key)
+    t = fields.sub(key, FIELDS["dh"])
     return (t.angle("theta", 0.0), t.number("d", 0.0), t.number("a", 0.0), t.angle("alpha", 0.0))
 
 
@@ -124,8 +162,8 @@ def load_robot(path: str | Path) -> Robot:
 
 
 def robot_from_dict(data: dict, source: str | Path) -> Robot:
-    top = _Fields(source, data)
-    base = top.sub("base")
+    top = _Fields(source, data, known=FIELDS["robot"])
+    base = top.sub("base", FIELDS["base"])
     base_mass = base.number("mass", positive=True)
     base_inertia = _inertia(base, "inertia")
     mount = _dh(base, "mount") if base.has("mount") else (0.0, 0.0, 0.0, 0.0)
@@ -135,7 +173,9 @@ def robot_from_dict(data: dict, source: str | Path) -> Robot:
     names: list[str] = []
     links = []
     for i, raw in enumerate(raw_links):
-        lf = _Fields(source, raw, f"links[{i}].")
+        if not isinstance(raw, dict):
+            top.fail(f"links[{i}]", "must be a table [[links]]")
+        lf = _Fields(source, raw, f"links[{i}].", FIELDS["links"])
         name = lf.text("name", f"link{i + 1}")
         if name in names or name == "base":
             lf.fail("name", f"duplicate link name {name!r}")
@@ -155,7 +195,7 @@ def robot_from_dict(data: dict, source: str | Path) -> Robot:
                           tuple(float(v) for v in lf.array("com", (3,), default=[0.0, 0.0, 0.0])),
                           _inertia(lf, "inertia"), lo, hi))
         names.append(name)
-    ee = top.sub("end_effector", required=False)
+    ee = top.sub("end_effector", FIELDS["end_effector"], required=False)
     ee_name = ee.text("link", names[-1])
     if ee_name not in names:
         ee.fail("link", f"unknown link {ee_name!r}; links are {names}")
@@ -231,7 +271,7 @@ def load_planning(path: str | Path, **options) -> PlanningSpec:
             data[name] = value
         else:
             data.setdefault(table, {})[name] = list(value) if isinstance(value, tuple | np.ndarray) else value
-    top = _Fields(path, data)
+    top = _Fields(path, data, known=FIELDS["problem"])
     kind = top.text("kind", "sine-polynomial")
     if kind not in KINDS:
         top.fail("kind", f"unknown kind {kind!r}; known: {list(KINDS)}")
@@ -239,7 +279,7 @@ def load_planning(path: str | Path, **options) -> PlanningSpec:
     robot = load_robot((path.parent / robot_ref) if not Path(robot_ref).is_absolute() else robot_ref)
     n = robot.n
 
-    task = top.sub("task")
+    task = top.sub("task", FIELDS["task"])
     tf = task.number("tf", positive=True)
     if task.has("phi0_deg"):
         phi0 = np.radians(task.array("phi0_deg", (n,)))
@@ -270,10 +310,10 @@ def load_planning(path: str | Path, **options) -> PlanningSpec:
             task.fail(key, f"joint {bad[0] + 1}: desired angle {phid[bad[0]]:.6g} rad outside its limits "
                            f"[{robot.lower[bad[0]]:.6g}, {robot.upper[bad[0]]:.6g}]")
 
-    obj = top.sub("objective")
-    bounds = top.sub("bounds")
-    success = top.sub("success", required=False)
-    integ = top.sub("integration", required=False)
+    obj = top.sub("objective", FIELDS["objective"])
+    bounds = top.sub("bounds", FIELDS["bounds"])
+    success = top.sub("success", FIELDS["success"], required=False)
+    integ = top.sub("integration", FIELDS["integration"], required=False)
     scheme = integ.text("scheme", "magnus6")
     from .attitude import SCHEMES
 

@@ -7,6 +7,7 @@ standard test functions; any path to a problem file works as well.
 from __future__ import annotations
 
 import difflib
+from collections import OrderedDict
 from functools import lru_cache
 from pathlib import Path
 
@@ -15,12 +16,18 @@ from .problem_file import ProblemFileError, load_planning, read_toml
 
 
 def problem_dir() -> Path:
-    """The folder of shipped problem files (``problems/`` of the source tree)."""
+    """The folder of shipped problem, robot and suite files.
+
+    Installed from a wheel: the package data ``sbms_bench/problem_files`` (the
+    source folder ``problems/``, see pyproject.toml). In a source tree or an
+    editable install: ``problems/`` next to the package.
+    """
     here = Path(__file__).resolve().parent
-    for candidate in (here.parent / "problems", here / "problem_files"):
+    for candidate in (here / "problem_files", here.parent / "problems"):
         if (candidate / "paper-6dof.toml").exists():
             return candidate
-    raise FileNotFoundError("the shipped problems/ folder is missing from this installation")
+    raise FileNotFoundError(f"the shipped problem files are missing from this installation: neither "
+                            f"{here / 'problem_files'} nor {here.parent / 'problems'} has paper-6dof.toml")
 
 
 def _shipped() -> dict[str, Path]:
@@ -46,15 +53,18 @@ def _freeze(options: dict) -> tuple:
 
 
 @lru_cache(maxsize=32)
-def _build(name: str, frozen: tuple, backend: str | None):
-    from .planning import PlanningProblem
-
+def _test_function(name: str, frozen: tuple):
     options = dict(frozen)
+    unknown = sorted(set(options) - {"dim"})
+    if unknown:
+        raise UnknownProblem(f"{name}: unknown option {unknown[0]!r}; test functions take only dim=")
+    return testfunctions.make(name, **options)
+
+
+def _build(name: str, frozen: tuple, backend: str | None):
     if name in testfunctions.FUNCTIONS:
-        unknown = sorted(set(options) - {"dim"})
-        if unknown:
-            raise UnknownProblem(f"{name}: unknown option {unknown[0]!r}; test functions take only dim=")
-        return testfunctions.make(name, **options)
+        return _test_function(name, frozen)
+    options = dict(frozen)
     shipped = _shipped()
     path = shipped.get(name)
     if path is None:
@@ -66,13 +76,34 @@ def _build(name: str, frozen: tuple, backend: str | None):
         close = difflib.get_close_matches(name, names, n=1)
         hint = f"; did you mean {close[0]!r}?" if close else f"; known: {names}"
         raise UnknownProblem(f"unknown problem {name!r}{hint}")
-    return PlanningProblem(load_planning(path, **options), backend=backend)
+    return _planning(load_planning(path, **options), backend)
+
+
+_PLANNING: OrderedDict = OrderedDict()
+
+
+def _planning(spec, backend):
+    """One PlanningProblem per distinct content of the files (not per path): an
+    edited problem or robot file gives a new problem, never a stale cached one."""
+    from dataclasses import asdict
+
+    from .planning import PlanningProblem
+    from .suite import stable_hash
+
+    key = (backend, stable_hash(asdict(spec), 32))
+    if key not in _PLANNING:
+        _PLANNING[key] = PlanningProblem(spec, backend=backend)
+        while len(_PLANNING) > 32:
+            _PLANNING.popitem(last=False)
+    _PLANNING.move_to_end(key)
+    return _PLANNING[key]
 
 
 def get_problem(name: str, backend: str | None = None, **options):
     """A problem by registered name or problem-file path, with ``options`` applied.
 
-    Problems are immutable and cached, so repeated calls are cheap.
+    Problems are immutable and cached by the content of their files (an edited
+    file gives a new problem), so repeated calls are cheap.
     """
     if not isinstance(name, str):
         raise UnknownProblem(f"problem name must be a string, got {name!r}")

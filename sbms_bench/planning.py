@@ -19,12 +19,16 @@ from functools import cached_property
 import numpy as np
 
 from . import attitude, spatial as sp
-from .ik import UnreachableTarget, closest_reachable, desired_configuration
+from .ik import UnreachableTarget, inverse_kinematics
 from .kernels import AttitudeKernel, RateKernel, RowMap, default_backend, ee_relative_function
 from .model import ee_relative, forward_kinematics
 from .problem_file import PlanningSpec, ProblemFileError
 from .quaternion import angle_between, distance, matrix, to_matrix
 from .trajectory import SinePolynomial, final_phase, joint_state
+
+# Bump when a change to the model, trajectory, kernels or scoring changes objective
+# values: stored runs of the old code then count as stale and are recomputed.
+EVALUATION_VERSION = 1
 
 
 class PlanningProblem:
@@ -43,14 +47,11 @@ class PlanningProblem:
         if spec.phid is not None:
             phid = spec.phid
         else:
-            try:
-                phid = desired_configuration(robot, spec.qd, target, spec.phi0)
+            try:  # an unreachable target is projected: phi_d minimises the miss, the target is where it lands
+                ik = inverse_kinematics(robot, spec.qd, target, spec.phi0, project=spec.unreachable_target == "project")
             except UnreachableTarget as exc:
-                if spec.unreachable_target != "project":
-                    raise ProblemFileError(spec.source, "task.ee_target", str(exc)) from None
-                phid, self.target_projection = closest_reachable(robot, spec.qd, target, spec.phi0)
-                target = matrix(spec.qd) @ ee_relative(robot, phid)[0]
-                phid = desired_configuration(robot, spec.qd, target, spec.phi0)
+                raise ProblemFileError(spec.source, "task.ee_target", str(exc)) from None
+            phid, target, self.target_projection = ik.phid, ik.target, ik.miss
         self.phid = phid
         self.ee_target = np.asarray(target, float)
         self.traj = SinePolynomial(robot.lower, robot.upper, spec.phi0, phid, spec.tf)
@@ -232,5 +233,25 @@ class PlanningProblem:
             "ee_initial": self.ee_initial.tolist(), "ee_target": self.ee_target.tolist(),
             "ee_target_requested": self.ee_target_requested.tolist(),
             "target_projection_m": self.target_projection, "scheme": self.scheme, "steps": self.steps,
-            "integration_tolerance": self.spec.tolerance, "max_steps": self.spec.max_steps,
+            "integration_tolerance": self.spec.tolerance, "max_steps": self.spec.max_steps, "digest": self.digest,
         }
+
+    @cached_property
+    def digest(self) -> str:
+        """Digest of everything that changes a value this problem computes: the
+        robot, the resolved task (phi_d and the target bits included), bounds,
+        objective weights, success tolerances, integration settings, back end and
+        EVALUATION_VERSION. Part of every run's identity: a changed problem never
+        reuses stored runs."""
+        from dataclasses import asdict
+
+        from .suite import stable_hash
+
+        spec, robot = self.spec, asdict(self.robot)
+        robot.pop("meta")
+        return stable_hash({
+            "version": EVALUATION_VERSION, "kind": spec.kind, "robot": robot, "tf": spec.tf, "phi0": spec.phi0,
+            "q0": spec.q0, "qd": spec.qd, "phid": self.phid, "ee_target": self.ee_target, "lower": self.lower,
+            "upper": self.upper, "K_Q": spec.K_Q, "K_phi": spec.K_phi, "K_pe": spec.K_pe,
+            "success": self.success_tolerances, "scheme": spec.scheme, "steps": spec.steps,
+            "tolerance": spec.tolerance, "max_steps": spec.max_steps, "backend": self.backend})

@@ -14,6 +14,9 @@ from functools import cached_property
 import numpy as np
 
 
+VERSION = 1  # bump when a change here changes a value of evaluate()
+
+
 class TestFunction:
     """A vectorised benchmark function on a box; ``evaluate`` takes (pop, dim)."""
 
@@ -52,6 +55,14 @@ class TestFunction:
 
     def info(self) -> dict:
         return {"name": self.name, "dim": self.dim, "optimum": self.optimum}
+
+    @cached_property
+    def digest(self) -> str:
+        """Digest of what ``evaluate`` computes (see PlanningProblem.digest)."""
+        from .suite import stable_hash
+
+        return stable_hash({"function": self.name, "dim": self.dim, "lower": self.lower, "upper": self.upper,
+                            "version": VERSION})
 
 
 def _row_sum(Y, ops):

@@ -60,7 +60,7 @@ def _sweep(tmp_path, workers):
     start = time.perf_counter()
     run_suite(load_suite(path), out, workers=workers, progress=False, log=lambda *a: None)
     elapsed = time.perf_counter() - start
-    inside = sum(r["wall_time"] for r in Store(out).records())
+    inside = sum(r["wall_time"] for r in Store(out).scan().records)
     return elapsed, inside
 
 

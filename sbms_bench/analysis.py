@@ -4,10 +4,15 @@ Definitions (docs/analysis.md):
 
 * **ERT** (COCO): for a target t, the evaluations summed over all runs — the
   evaluations to reach t for runs that did, all evaluations for runs that did
-  not — divided by the number of runs that reached t; infinite if none did.
-* **Generations to convergence**: the generation in which a run first reached
-  its final best value — the last step of the ladder-shaped best-so-far curve,
-  which is how "converged after 80 iterations" reads on the paper's Fig. 5-6.
+  not, the whole budget for runs that failed — divided by the number of runs
+  that reached t; infinite if none did.
+* **Failed runs** count as runs that reached no target: unsuccessful in the
+  success rate, charged their budget in ERT, and ranked worst (f = inf) in the
+  final-objective statistics and tests.
+* **Evaluations to convergence** (``records.evaluations_to_convergence``): the
+  first evaluation after which best-so-far never improves by more than
+  1e-3 relative (+1e-10); a run counts as converged only when that point lies
+  before the last 20 % of its budget, otherwise it was still improving.
 * **A12** (Vargha & Delaney 2000) of solver A against B: the probability that a
   run of A ends with a lower (better) objective than a run of B, ties counting
   one half. 0.5 is no effect; 0.56 / 0.64 / 0.71 are small / medium / large.
@@ -24,7 +29,14 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from . import records as rec
+
 DEFAULT_TARGETS = tuple(10.0 ** k for k in range(2, -9, -1))
+
+
+def final_objective(record: dict) -> float:
+    """The run's final best objective; a failed run counts as the worst (inf)."""
+    return float(record["fun"]) if rec.ok(record) else math.inf
 
 
 def runs_table(records: list[dict]) -> pd.DataFrame:
@@ -32,30 +44,25 @@ def runs_table(records: list[dict]) -> pd.DataFrame:
     rows = []
     for r in records:
         final = r.get("final") or {}
+        n_conv, converged = rec.evaluations_to_convergence(r)
         rows.append({
-            "problem": r["problem"]["label"], "solver": r["solver"]["label"], "solver_hash": r["solver"]["hash"],
+            "problem": r["problem"]["label"], "problem_digest": r["problem"]["digest"],
+            "solver": r["solver"]["label"], "solver_hash": r["solver"]["hash"],
             "repetition": r["repetition"], "status": r["status"], "error": r.get("error"),
-            "fun": r.get("fun", np.nan), "nfev": r.get("nfev", 0), "nit": r.get("nit", 0),
+            "fun": final_objective(r), "nfev": rec.evaluations_spent(r), "nit": r.get("nit", 0),
             "wall_time": r.get("wall_time", np.nan), "eval_time": r.get("eval_time", np.nan),
             "attitude_error_deg": final.get("attitude_error_deg", np.nan), "ee_error": final.get("ee_error", np.nan),
-            "success": final.get("success", np.nan), "generations_to_convergence": generations_to_convergence(r),
+            "success": bool(final.get("success", False)) if final or not rec.ok(r) else np.nan,
+            "evaluations_to_convergence": n_conv, "converged": converged,
         })
     return pd.DataFrame(rows)
-
-
-def generations_to_convergence(record: dict) -> float:
-    its = record.get("iterations") or []
-    if record.get("status") != "ok" or not its:
-        return np.nan
-    best = np.array([row[2] for row in its], dtype=float)
-    return float(its[int(np.argmax(best <= best[-1]))][0])
 
 
 def convergence_table(records: list[dict]) -> pd.DataFrame:
     """Tidy: one row per (run, recorded evaluation = end of a generation)."""
     frames = []
     for r in records:
-        if r.get("status") != "ok":
+        if not rec.ok(r):
             continue
         its = np.asarray(r["iterations"], dtype=float).reshape(-1, 4)
         frames.append(pd.DataFrame({
@@ -67,51 +74,58 @@ def convergence_table(records: list[dict]) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=columns)
 
 
-def evaluations_to_target(record: dict, target: float) -> float:
-    """First evaluation at which best-so-far <= target (NaN if never)."""
-    for nfev, best in record.get("trace", []):
-        if best <= target:
-            return float(nfev)
-    return np.nan
+evaluations_to_target = rec.evaluations_to_target
 
 
-def ert(records: list[dict], target: float) -> float:
-    ok = [r for r in records if r.get("status") == "ok"]
-    if not ok:
+def ert(records: list[dict], target: float | None) -> float:
+    """COCO's expected running time to the objective ``target``, or with ``None`` to
+    the task's success tolerances; failed runs count as unsuccessful."""
+    if not records:
         return np.nan
-    hits = [evaluations_to_target(r, target) for r in ok]
+    hits = [rec.evaluations_to_success(r) if target is None else rec.evaluations_to_target(r, target)
+            for r in records]
     successes = sum(not math.isnan(h) for h in hits)
     if successes == 0:
         return math.inf
-    total = sum(h if not math.isnan(h) else r["nfev"] for h, r in zip(hits, ok))
+    total = sum(h if not math.isnan(h) else rec.evaluations_spent(r) for h, r in zip(hits, records))
     return total / successes
 
 
+def _median(values) -> float:
+    values = np.asarray(values, float)
+    return float(np.median(values)) if values.size else np.nan
+
+
 def summary_table(records: list[dict], targets=None) -> pd.DataFrame:
-    """One row per (problem, solver)."""
+    """One row per (problem, solver), grouped by the labels stored in the records."""
     targets = tuple(targets) if targets else DEFAULT_TARGETS
     table = runs_table(records)
     rows = []
     for (problem, solver), group in table.groupby(["problem", "solver"], sort=False):
         recs = [r for r in records if r["problem"]["label"] == problem and r["solver"]["label"] == solver]
         ok = group[group["status"] == "ok"]
-        fun = ok["fun"].to_numpy(float)
+        fun = group["fun"].to_numpy(float)  # failed runs are inf
+        with np.errstate(invalid="ignore"):  # a quartile between a finite value and inf
+            q1, q3 = (float(np.percentile(fun, q)) if fun.size else np.nan for q in (25, 75))
+        planning = ok["success"].notna().any() or not len(ok)
         row = {
             "problem": problem, "solver": solver, "runs": len(group), "failed": int((group["status"] != "ok").sum()),
-            "success_rate": float(np.nanmean(ok["success"].astype(float))) if ok["success"].notna().any() else np.nan,
+            "success_rate": float(group["success"].fillna(False).astype(float).mean()) if planning else np.nan,
             "best": float(np.min(fun)) if fun.size else np.nan,
-            "median": float(np.median(fun)) if fun.size else np.nan,
-            "q1": float(np.percentile(fun, 25)) if fun.size else np.nan,
-            "q3": float(np.percentile(fun, 75)) if fun.size else np.nan,
+            "median": _median(fun),
+            "q1": q1, "q3": q3,
             "median_attitude_error_deg": float(np.nanmedian(ok["attitude_error_deg"])) if ok[
                 "attitude_error_deg"].notna().any() else np.nan,
             "median_ee_error_m": float(np.nanmedian(ok["ee_error"])) if ok["ee_error"].notna().any() else np.nan,
-            "median_generations_to_convergence": float(np.nanmedian(ok["generations_to_convergence"]))
-            if len(ok) else np.nan,
-            "median_nfev": float(np.median(ok["nfev"])) if len(ok) else np.nan,
-            "median_wall_time_s": float(np.median(ok["wall_time"])) if len(ok) else np.nan,
+            "converged": int(ok["converged"].sum()),
+            "still_improving": int((~ok["converged"].astype(bool)).sum()),
+            "median_evaluations_to_convergence": _median(ok.loc[ok["converged"].astype(bool),
+                                                                "evaluations_to_convergence"]),
+            "median_nfev": _median(ok["nfev"]),
+            "median_wall_time_s": _median(ok["wall_time"]),
         }
-        row["iqr"] = row["q3"] - row["q1"]
+        row["iqr"] = row["q3"] - row["q1"]  # nan when both quartiles are failed runs
+        row["ert_success"] = ert(recs, None) if planning else np.nan
         for t in targets:
             row[f"ert_{t:g}"] = ert(recs, t)
         rows.append(row)
@@ -139,8 +153,7 @@ def holm(pvalues: list[float]) -> list[float]:
 
 def pairwise_table(records: list[dict], alpha: float = 0.05) -> pd.DataFrame:
     """Every pair of solvers on every problem: Mann-Whitney U, Holm, A12."""
-    table = runs_table(records)
-    table = table[table["status"] == "ok"]
+    table = runs_table(records)  # failed runs take part, ranked worst (f = inf)
     rows = []
     for problem, group in table.groupby("problem", sort=False):
         solvers = list(dict.fromkeys(group["solver"]))

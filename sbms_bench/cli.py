@@ -10,12 +10,13 @@ import argparse
 import json
 import os
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .problem_file import ProblemFileError
-from .storage import OutputError
+from .storage import OutputError, UnreadableRecordWarning
 from .suite import SuiteError
 from .solvers import SolverError
 from .problems import UnknownProblem, get_problem, list_problems
@@ -83,7 +84,7 @@ def cmd_run(args) -> int:
     report = run_suite(suite, args.out, workers=args.workers, scheduler=args.scheduler,
                        progress=not args.no_progress, scheduler_timeout=args.timeout)
     if report.done or not (Path(args.out) / "summary.csv").exists():
-        tables = write_tables(args.out, suite)
+        tables = write_tables(args.out)
         print(f"{tables['records']} of {tables['expected']} runs stored; tables written to {args.out}")
     if report.failed:
         print(f"{report.failed} runs failed; their errors are in runs.csv", file=sys.stderr)
@@ -105,14 +106,29 @@ def cmd_report(args) -> int:
 
     tables = write_tables(args.folder)
     print(analysis_summary(tables))
+    missing = tables["expected"] - tables["records"]
+    if missing or tables["other"] or tables["unreadable"]:
+        print(f"{tables['records']} of {tables['expected']} runs of the suite are stored"
+              + (f"; {tables['unreadable']} unreadable records left out" if tables["unreadable"] else "")
+              + (f"; {tables['other']} records of other versions not used" if tables["other"] else ""),
+              file=sys.stderr)
     return 0
+
+
+def cmd_compare(args) -> int:
+    from .compare import compare
+
+    result = compare(args.a, args.b)
+    for line in result.lines(most=args.most):
+        print(line)
+    return 0 if result.same else 1
 
 
 def analysis_summary(tables) -> str:
     from .analysis import to_markdown
 
-    cols = ["problem", "solver", "runs", "failed", "success_rate", "best", "median", "iqr",
-            "median_generations_to_convergence"]
+    cols = ["problem", "solver", "runs", "failed", "success_rate", "best", "median", "iqr", "still_improving",
+            "median_evaluations_to_convergence"]
     return to_markdown(tables["summary"][cols])
 
 
@@ -251,14 +267,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default=None, help="output folder (default DIR/ioh)")
     p.set_defaults(func=cmd_export_ioh)
 
+    p = sub.add_parser("compare", help="compare two sweep folders run by run (exit 0 identical, 1 different)",
+                       description="Compare the runs of two sweep folders (objective, x, nfev, trace, problem "
+                                   "digest) bit for bit; exit status 0 when identical, 1 when they differ.")
+    p.add_argument("a", metavar="A")
+    p.add_argument("b", metavar="B")
+    p.add_argument("--most", type=int, default=20, help="differing runs to list (default 20)")
+    p.set_defaults(func=cmd_compare)
+
     p = sub.add_parser("reproduce", help="reproduce the paper's comparison (tables, figures, REPORT.md)",
                        description="Run the paper's QGA-vs-GA comparison with DE, CMA-ES, IPOPT, PSO and random "
-                                   "search; write tables, figures and REPORT.md under results/paper/.")
+                                   "search on paper-6dof and paper-6dof-reachable into results/reproduce/, write "
+                                   "tables, figures and REPORT.md, and compare every run with the committed "
+                                   "reference in results/paper/.")
     p.add_argument("--quick", action="store_true", help="3 seeds, 800 evaluations (about a minute)")
     p.add_argument("--seeds", type=int, default=None, help="seeds per solver (default 30)")
     p.add_argument("--budget", type=int, default=None, help="evaluations per run (default 8000)")
     p.add_argument("--problems", default=None, help="more problems, comma separated (e.g. paper-6dof-free)")
-    p.add_argument("--out", default=None, help="output folder (default results/paper, or results/paper-quick)")
+    p.add_argument("--out", default=None, help="output folder (default results/reproduce, or "
+                                                "results/reproduce-quick; --out results/paper refreshes the "
+                                                "committed reference)")
     _sweep_options(p)
     p.set_defaults(func=cmd_reproduce)
 
@@ -296,6 +324,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(command: str):
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"sbms-bench {command}: warning: {message}", file=sys.stderr)
+    return show
+
+
 def _join_negative_x(argv: list[str]) -> list[str]:
     """Let ``--x -1e-4,2e-4`` work: argparse would read the value as an option."""
     out: list[str] = []
@@ -312,7 +346,10 @@ def _join_negative_x(argv: list[str]) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(_join_negative_x(sys.argv[1:] if argv is None else list(argv)))
     try:
-        return args.func(args)
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", UnreadableRecordWarning)
+            warnings.showwarning = _show_warning(args.command)
+            return args.func(args)
     except (UsageError, ProblemFileError, UnknownProblem, SolverError, SuiteError, OutputError) as exc:
         print(f"sbms-bench {args.command}: error: {exc}", file=sys.stderr)
         return 2

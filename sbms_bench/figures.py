@@ -19,7 +19,7 @@ import pandas as pd  # noqa: E402
 
 from . import analysis  # noqa: E402
 from .quaternion import conj, multiply, to_rpy  # noqa: E402
-from .storage import Store  # noqa: E402
+from .storage import load_sweep  # noqa: E402
 
 plt.rcParams.update({"figure.dpi": 110, "savefig.dpi": 150, "axes.grid": True, "grid.alpha": 0.3,
                      "font.size": 10, "axes.titlesize": 11})
@@ -208,30 +208,44 @@ def robot_3d_figure(problem, frame: pd.DataFrame, out: Path) -> list[Path]:
     return _save(fig, out, "robot_3d")
 
 
-def draw_all(folder: str | Path) -> list[Path]:
-    """Every figure for a stored sweep; returns the files written."""
+def draw_all(folder: str | Path, log=print) -> list[Path]:
+    """Every figure for a stored sweep; returns the files written.
+
+    Everything but the best solution's time series comes from the records alone.
+    Those need the problem: it is rebuilt from its stored name and options and used
+    only if its digest is the one the runs were computed on."""
     from .problems import get_problem
-    from .report import suite_of
 
     folder = Path(folder)
-    suite = suite_of(folder)
-    records = Store(folder).records_for(suite)
+    sweep = load_sweep(folder)
+    records = sweep.records
     out = folder / "figures"
     conv = analysis.convergence_table(records)
     runs = analysis.runs_table(records)
     paths: list[Path] = []
-    for entry in suite.problems:
-        label = entry.label
+    first = sweep.suite["problems"][0]["label"]
+    for entry in sweep.suite["problems"]:
+        label = entry["label"]
         solvers = list(dict.fromkeys(r["solver"]["label"] for r in records if r["problem"]["label"] == label))
-        suffix = "" if label == suite.problems[0].label else f"_{_safe(label)}"
+        suffix = "" if label == first else f"_{_safe(label)}"
         for solver, fig_no, stem in (("ga", "Fig. 5", "fig5_convergence_ga"), ("qga", "Fig. 6", "fig6_convergence_qga")):
             if solver in solvers:
                 paths += convergence_figure(conv, label, solver, out, stem + suffix, fig_no)
         paths += ecdf_figure(records, label, out)
         paths += boxplot_figure(runs, label, out)
         ok = [r for r in records if r["problem"]["label"] == label and r["status"] == "ok"]
-        problem = get_problem(entry.name, **entry.options)
-        if ok and hasattr(problem, "simulate"):
+        if not ok:
+            continue
+        try:
+            problem = get_problem(entry["name"], **entry["options"])
+        except (ValueError, OSError) as exc:
+            log(f"{label}: solution figures skipped: the problem cannot be rebuilt here ({exc})")
+            continue
+        if getattr(problem, "digest", None) != entry["digest"]:
+            log(f"{label}: solution figures skipped: the problem has changed since these runs "
+                f"(digest {getattr(problem, 'digest', None)} now, {entry['digest']} then)")
+            continue
+        if hasattr(problem, "simulate"):
             best = min(ok, key=lambda r: r["fun"])
             sub = out if not suffix else out / _safe(label)
             paths += solution_figures(problem, np.asarray(best["x"]), sub,

@@ -7,18 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from . import analysis
-from .storage import OutputError, Store, atomic_write_json
-from .suite import Suite, suite_from_dict
-
-
-def suite_of(folder: str | Path) -> Suite:
-    """The suite recorded in a sweep folder's manifest."""
-    store = Store(folder)
-    manifest = store.read_manifest()
-    if manifest is None:
-        raise OutputError(folder, "manifest.json", "missing: not an sbms-bench results folder")
-    raw = dict(manifest["suite"])
-    return suite_from_dict(raw, manifest.get("suite_file") or store.manifest_path)
+from .storage import OutputError, atomic_write_json, load_sweep
 
 
 def _atomic_text(path: Path, text: str) -> None:
@@ -36,14 +25,15 @@ def _atomic_frame(frame, path: Path) -> None:
     tmp.replace(path)
 
 
-def write_tables(folder: str | Path, suite: Suite | None = None) -> dict:
-    """(Re)build summary.csv, pairwise.csv/.md, convergence.parquet/.csv from the records."""
+def write_tables(folder: str | Path) -> dict:
+    """(Re)build summary.csv, pairwise.csv/.md, convergence.parquet/.csv and runs.csv
+    from the stored records of the suite in the folder's manifest."""
     folder = Path(folder)
-    suite = suite or suite_of(folder)
-    records = Store(folder).records_for(suite)
+    sweep = load_sweep(folder)
+    records = sweep.records
     if not records:
         raise OutputError(folder, "runs", "no stored runs for this suite")
-    summary = analysis.summary_table(records, suite.targets)
+    summary = analysis.summary_table(records, sweep.suite.get("targets"))
     pairwise = analysis.pairwise_table(records)
     convergence = analysis.convergence_table(records)
     runs = analysis.runs_table(records)
@@ -53,7 +43,8 @@ def write_tables(folder: str | Path, suite: Suite | None = None) -> dict:
     _atomic_text(folder / "summary.md", analysis.to_markdown(summary))
     _atomic_text(folder / "pairwise.md", analysis.to_markdown(pairwise))
     return {"summary": summary, "pairwise": pairwise, "convergence": convergence, "runs": runs,
-            "records": len(records), "expected": len(suite.runs())}
+            "records": len(records), "expected": sweep.expected, "other": sweep.other,
+            "unreadable": len(sweep.unreadable)}
 
 
 def export_ioh(folder: str | Path, out: str | Path | None = None) -> Path:
@@ -67,15 +58,11 @@ def export_ioh(folder: str | Path, out: str | Path | None = None) -> Path:
     so the meta-data line says ``maximization = F``.
     """
     folder = Path(folder)
-    suite = suite_of(folder)
-    records = Store(folder).records_for(suite)
+    sweep = load_sweep(folder)
+    records = [r for r in sweep.records if r["status"] == "ok"]
     out = Path(out) if out else folder / "ioh"
-    problems = list(dict.fromkeys(p.label for p in suite.problems))
-    dims = {}
-    from .problems import get_problem
-
-    for entry in suite.problems:
-        dims[entry.label] = int(get_problem(entry.name, **entry.options).dim)
+    problems = [p["label"] for p in sweep.suite["problems"]]
+    dims = {p["label"]: p["dim"] for p in sweep.suite["problems"]}
     written = []
     for solver in dict.fromkeys(r["solver"]["label"] for r in records):
         for fid, problem in enumerate(problems, start=1):
@@ -95,11 +82,11 @@ def export_ioh(folder: str | Path, out: str | Path | None = None) -> Path:
             (base / dat_rel).write_text("\n".join(blocks) + "\n")
             instances = ", ".join(f"1:{r['nfev']}|{r['fun']:.10e}" for r in runs)
             info = (f"suite = 'sbms-bench', funcId = {fid}, funcName = '{problem}', DIM = {dims[problem]}, "
-                    f"maximization = 'F', algId = '{solver}', algInfo = '{suite.name}'\n%\n"
+                    f"maximization = 'F', algId = '{solver}', algInfo = '{sweep.name}'\n%\n"
                     f"{dat_rel.as_posix()}, {instances}\n")
             (base / f"IOHprofiler_f{fid}_{safe}.info").write_text(info)
             written.append(base / dat_rel)
-    atomic_write_json(out / "index.json", {"suite": suite.name, "files": [str(p.relative_to(out)) for p in written],
+    atomic_write_json(out / "index.json", {"suite": sweep.name, "files": [str(p.relative_to(out)) for p in written],
                                            "problems": {i + 1: p for i, p in enumerate(problems)}})
     return out
 

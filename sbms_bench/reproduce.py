@@ -1,8 +1,10 @@
 """`sbms-bench reproduce`: the paper's comparison end to end, with a verdict.
 
 Runs the suite ``problems/suites/paper.toml`` (QGA and GA at equal budgets plus
-DE, CMA-ES, IPOPT, PSO and random search), writes the tables, the figures and
-``REPORT.md``. Like any sweep it resumes when rerun.
+DE, CMA-ES, IPOPT, PSO and random search, on paper-6dof and on
+paper-6dof-reachable) into its own folder, writes the tables, the figures and
+``REPORT.md``, and compares every run with the committed reference in
+``results/paper/``. Like any sweep it resumes when rerun.
 """
 
 from __future__ import annotations
@@ -14,9 +16,9 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from . import analysis
+from . import analysis, records as rec
 from .problems import get_problem, problem_dir
-from .storage import Store
+from .storage import OutputError, Sweep, load_sweep
 from .suite import Suite, suite_from_dict
 
 PAPER = {"J_GA": 0.385, "iterations_GA": 152, "J_QGA": -2.2e-4, "iterations_QGA": 80, "ee_deviation": 2.78e-2,
@@ -26,6 +28,7 @@ B_QGA = np.array([-1.9319, -1.7996, -2.0789, 1.6905, 0.46052, -2.1949, 1.3569, -
                   1.877, -0.4173]) * 1e-4
 QUICK = {"seeds": 3, "budget": 800}
 FRACTIONS = (0.1, 0.25, 0.5, 1.0)
+REFERENCE = Path(__file__).resolve().parent.parent / "results" / "paper"  # committed by `--out results/paper`
 
 
 def paper_suite(quick: bool = False, seeds: int | None = None, budget: int | None = None,
@@ -45,35 +48,49 @@ def paper_suite(quick: bool = False, seeds: int | None = None, budget: int | Non
     return suite_from_dict(data, path)
 
 
+def default_folder(quick: bool = False) -> Path:
+    return Path("results") / ("reproduce-quick" if quick else "reproduce")
+
+
 def reproduce(out: str | Path | None = None, quick: bool = False, seeds=None, budget=None, workers=None,
-              scheduler=None, problems=None, progress=True, log=print) -> Path | None:
+              scheduler=None, problems=None, progress=True, log=print, reference: str | Path | None = REFERENCE
+              ) -> Path | None:
+    """Run (or resume) the paper suite into ``out``, write tables, figures and REPORT.md,
+    and compare the runs with ``reference`` unless ``out`` is the reference itself."""
+    from .compare import compare
     from .figures import draw_all
     from .report import write_tables
     from .runner import run_suite
 
     suite = paper_suite(quick, seeds, budget, problems)
-    out = Path(out) if out else Path("results") / ("paper-quick" if quick else "paper")
+    out = Path(out) if out else default_folder(quick)
     report = run_suite(suite, out, workers=workers, scheduler=scheduler, progress=progress, log=log)
     if report.interrupted:
         return None  # finished runs are stored; rerunning resumes
-    write_tables(out, suite)
-    draw_all(out)
-    write_report(out, suite)
+    write_tables(out)
+    draw_all(out, log=log)
+    lines = []
+    if reference is not None and Path(reference).resolve() != out.resolve():
+        if (Path(reference) / "manifest.json").exists():
+            try:
+                result = compare(out, reference)
+            except OutputError as exc:
+                lines = [f"the reference cannot be compared: {exc}"]
+            else:
+                lines = [f"against the reference {reference}: " + result.lines()[0]] + result.lines()[1:]
+                if not result.common:
+                    lines.append("(no run of this sweep is in the reference, which holds the default suite: "
+                                 "only like is compared with like)")
+        else:
+            lines = [f"no reference folder at {reference}: nothing to compare with"]
+    write_report(out, comparison=lines)
+    for line in lines:
+        log(line)
     log(f"report: {out / 'REPORT.md'}")
     return out
 
 
 # ---------------------------------------------------------------------------
-
-
-def _best_at(record: dict, n: int) -> float:
-    """Best-so-far objective after n evaluations."""
-    best = np.inf
-    for nfev, value in record["trace"]:
-        if nfev > n:
-            break
-        best = value
-    return best
 
 
 def _compare(a: list[float], b: list[float]) -> tuple[float, float]:
@@ -92,25 +109,45 @@ def _fmt(v, spec=".4g") -> str:
     return format(v, spec) if isinstance(v, float | int | np.floating) else str(v)
 
 
+def _by_solver(records: list[dict], problem: str) -> dict[str, list[dict]]:
+    return {s: [r for r in records if r["problem"]["label"] == problem and r["solver"]["name"] == s]
+            for s in ("qga", "ga")}
+
+
+def convergence(records: list[dict], problem: str, budget: int) -> dict:
+    """QGA vs GA on convergence measured in evaluations (records.evaluations_to_convergence)."""
+    by = _by_solver(records, problem)
+    out = {}
+    for s, runs in by.items():
+        pairs = [rec.evaluations_to_convergence(r) for r in runs]
+        out[s] = {"runs": len(runs), "converged": [n for n, c in pairs if c],
+                  "still_improving": sum(rec.ok(r) and not c for r, (_, c) in zip(runs, pairs))}
+    q, g = out["qga"], out["ga"]
+    table = [[len(q["converged"]), q["runs"] - len(q["converged"])], [len(g["converged"]), g["runs"] - len(g["converged"])]]
+    out["fisher_p"] = float(stats.fisher_exact(table).pvalue) if q["runs"] and g["runs"] else np.nan
+    out["mwu"] = _compare(q["converged"], g["converged"]) if len(q["converged"]) >= 2 and len(g["converged"]) >= 2 \
+        else (np.nan, np.nan)
+    return out
+
+
 def verdict(records: list[dict], problem: str, budget: int) -> tuple[list[str], list[list]]:
     """The QGA-vs-GA claim, tested at equal budgets. Returns (sentences, table rows)."""
-    by = {s: [r for r in records if r["problem"]["label"] == problem and r["solver"]["name"] == s
-              and r["status"] == "ok"] for s in ("qga", "ga")}
-    if not by["qga"] or not by["ga"]:
+    by = _by_solver(records, problem)
+    if not any(rec.ok(r) for r in by["qga"]) or not any(rec.ok(r) for r in by["ga"]):
         return ["QGA and GA did not both run; no verdict."], []
     rows, tests = [], []
     for frac in FRACTIONS:
         n = int(round(frac * budget))
-        q = [_best_at(r, n) for r in by["qga"]]
-        g = [_best_at(r, n) for r in by["ga"]]
+        q = [rec.best_at(r, n) for r in by["qga"]]
+        g = [rec.best_at(r, n) for r in by["ga"]]
         p, a = _compare(q, g)
         tests.append(p)
         rows.append([f"best-so-far after {n} evaluations ({frac:.0%})", np.median(q), np.median(g), p, a])
-    gq = [analysis.generations_to_convergence(r) for r in by["qga"]]
-    gg = [analysis.generations_to_convergence(r) for r in by["ga"]]
-    p, a = _compare(gq, gg)
-    tests.append(p)
-    rows.append(["generations to convergence (last improvement)", np.median(gq), np.median(gg), p, a])
+    conv = convergence(records, problem, budget)
+    if not np.isnan(conv["mwu"][0]):
+        tests.append(conv["mwu"][0])
+        rows.append(["evaluations to convergence (converged runs only)", np.median(conv["qga"]["converged"]),
+                     np.median(conv["ga"]["converged"]), conv["mwu"][0], conv["mwu"][1]])
     adjusted = analysis.holm(tests)
     for row, adj in zip(rows, adjusted):
         row.append(adj)
@@ -144,137 +181,249 @@ def verdict(records: list[dict], problem: str, budget: int) -> tuple[list[str], 
     else:
         sentences.append("**Converges more rapidly: not supported.** At intermediate budgets neither is "
                          "consistently ahead (see the table).")
-    conv = rows[-1]
-    sentences.append(f"Generations to the last improvement: median QGA {conv[1]:.0f}, GA {conv[2]:.0f} "
-                     f"(Holm-adjusted p = {conv[5]:.2g}). Fewer generations here can mean an earlier stall, "
-                     f"not a better search, so the anytime comparison above is the one that decides.")
+    sentences.append(_convergence_sentence(conv, budget))
     return sentences, rows
 
 
-def write_report(folder: str | Path, suite: Suite) -> Path:
+def _convergence_sentence(conv: dict, budget: int) -> str:
+    q, g = conv["qga"], conv["ga"]
+    rule = (f"converged = no relative improvement above {rec.CONVERGENCE_RTOL:g} over the last "
+            f"{rec.CONVERGENCE_WINDOW:.0%} of the {budget} evaluations")
+    head = "**Converged after 80 (QGA) vs 152 (GA) iterations: "
+    counts = (f"{len(q['converged'])} of {q['runs']} QGA runs and {len(g['converged'])} of {g['runs']} GA runs "
+              f"converged ({rule}); {q['still_improving']} and {g['still_improving']} were still improving at "
+              f"the end (Fisher's exact p = {conv['fisher_p']:.2g})")
+    if len(q["converged"]) < q["runs"] / 2 or len(g["converged"]) < g["runs"] / 2:
+        return (head + "not testable here.** " + counts + ". Where most runs have not converged within the budget, "
+                "their convergence points are not observed, so the data can neither confirm nor refute the paper's "
+                "iteration counts; what they can test is the anytime comparison above. The paper's counts are in "
+                "generations of unstated size; at this framework's 40 (QGA) and 36 (GA) evaluations per generation "
+                "80 and 152 generations would be 3200 and 5472 evaluations.")
+    p, a = conv["mwu"]  # a = P(a QGA run converges in fewer evaluations than a GA run)
+    if np.isnan(p):
+        return head + "not testable here.** " + counts + "; too few converged runs of one of them to compare."
+    return (head + ("supported" if p < 0.05 and a > 0.5 else "not supported") + ".** " + counts
+            + f"; among converged runs the median evaluations to convergence are {np.median(q['converged']):.0f} "
+              f"(QGA) and {np.median(g['converged']):.0f} (GA), Mann–Whitney p = {p:.2g}, A12(QGA earlier) = "
+              f"{a:.2f}. Generations are not compared: their size differs between the two algorithms.")
+
+
+def _problem_or_none(entry: dict, notes: list[str]):
+    """The problem of a stored sweep, rebuilt, if it still is what the runs were computed on."""
+    try:
+        problem = get_problem(entry["name"], **entry["options"])
+    except (ValueError, OSError) as exc:
+        notes.append(f"{entry['label']} cannot be rebuilt here ({exc}); rows that need it are left out.")
+        return None
+    if problem.digest != entry["digest"]:
+        notes.append(f"{entry['label']} has changed since these runs (digest {problem.digest} now, "
+                     f"{entry['digest']} then); rows that need the problem are left out.")
+        return None
+    return problem
+
+
+def write_report(folder: str | Path, comparison: list[str] | None = None) -> Path:
     folder = Path(folder)
-    store = Store(folder)
-    records = store.records_for(suite)
-    manifest = store.read_manifest() or {}
-    summary = analysis.summary_table(records, suite.targets)
+    sweep: Sweep = load_sweep(folder)
+    records, manifest, suite = sweep.records, sweep.manifest, sweep.suite
+    summary = analysis.summary_table(records, suite.get("targets"))
     pairwise = analysis.pairwise_table(records)
-    main_problem = suite.problems[0]
-    problem = get_problem(main_problem.name, **main_problem.options)
-    info = problem.info()
+    entries = suite["problems"]
+    notes: list[str] = []
+    problems = {e["label"]: _problem_or_none(e, notes) for e in entries}
+    main = entries[0]["label"]
     lines = ["# Reproduction of Chen & Zhou (2017): QGA vs GA for free-floating manipulator path planning", "",
              f"Generated by `sbms-bench reproduce` on {datetime.now(timezone.utc):%Y-%m-%d %H:%M UTC}. "
              f"Rerun the same command to resume or refresh; `sbms-bench report {folder}` and "
              f"`sbms-bench figures {folder}` rebuild tables and figures from the stored runs.", ""]
-    lines += ["## Setup", "",
-              f"- Problem **{main_problem.label}**: the paper's 6-DOF system and task as reconstructed in "
-              f"[docs/paper-reconstruction.md](../../docs/paper-reconstruction.md) (every value the paper leaves "
-              f"unsaid is listed there). Planning time t_f = {info['tf']} s; decision vector b (12 values) within "
-              f"eq. 17's bounds ±3e-3; initial configuration {np.round(info['phi0_deg'], 3).tolist()} deg, desired "
-              f"configuration φ_d = {np.round(info['phid_deg'], 3).tolist()} deg; end-effector target "
-              f"{np.round(info['ee_target'], 4).tolist()} m (the printed P_ed projected onto the reachable set, "
-              f"{info['target_projection_m']:.3f} m away); desired base attitude Q_bd = "
-              f"{np.round(info['qd'], 5).tolist()}.",
-              f"- Objective: eq. 14, f = |ΔQ|/K_Q + |Δφ|/K_φ with K_Q = {problem.spec.K_Q}, K_φ = "
-              f"{problem.spec.K_phi}. With the boundary conditions enforced the joint term is zero, so f measures the "
-              f"final base attitude only. Success = EE error ≤ {problem.spec.ee_tolerance} m and attitude error ≤ "
-              f"{problem.spec.attitude_tolerance_deg}° (the paper's tolerances).",
-              f"- Budget: **{suite.budget} evaluations per run** for every solver (equal budgets), "
-              f"**{suite.seeds} seeds** each, suite seed {suite.seed} (each run's seed derived by SeedSequence).",
+    if notes:
+        lines += [f"> {n}" for n in notes] + [""]
+    lines += ["## Setup", ""]
+    for e in entries:
+        problem = problems[e["label"]]
+        if problem is None:
+            lines.append(f"- Problem **{e['label']}** (digest {e['digest']}).")
+            continue
+        info = problem.info()
+        role = ("the paper's 6-DOF system and task as reconstructed in "
+                "[docs/paper-reconstruction.md](../../docs/paper-reconstruction.md) (every value the paper leaves "
+                "unsaid is listed there)") if e["label"] == main else problem.description
+        lines.append(
+            f"- Problem **{e['label']}** (digest {e['digest']}): {role}. Planning time t_f = {info['tf']} s; decision "
+            f"vector b ({problem.dim} values) within eq. 17's bounds ±3e-3; initial configuration "
+            f"{np.round(info['phi0_deg'], 3).tolist()} deg, desired configuration φ_d = "
+            f"{np.round(info['phid_deg'], 3).tolist()} deg; end-effector target {np.round(info['ee_target'], 4).tolist()} "
+            f"m (the printed P_ed projected onto the reachable set, {info['target_projection_m']:.3f} m away); "
+            f"desired base attitude Q_bd = {np.round(info['qd'], 5).tolist()}; {info['steps']} integration steps.")
+    spec = next((p.spec for p in problems.values() if p is not None), None)
+    if spec is not None:
+        lines.append(
+            f"- Objective: eq. 14, f = |ΔQ|/K_Q + |Δφ|/K_φ with K_Q = {spec.K_Q}, K_φ = {spec.K_phi}. With the "
+            f"boundary conditions enforced the joint term is zero, so f measures the final base attitude only. "
+            f"Success = EE error ≤ {spec.ee_tolerance} m and attitude error ≤ {spec.attitude_tolerance_deg}° (the "
+            f"paper's tolerances).")
+    lines += [f"- Budget: **{suite['budget']} evaluations per run** for every solver (equal budgets), "
+              f"**{suite['seeds']} seeds** each, suite seed {suite['seed']} (each run's seed derived by SeedSequence).",
               "- Solvers and hyperparameters (defaults; see [docs/solvers.md](../../docs/solvers.md)):"]
-    for s in suite.solvers:
-        lines.append(f"  - `{s.label}`: " + ", ".join(f"{k}={v!r}" for k, v in s.hyperparameters.items()))
+    for s in suite["solvers"]:
+        lines.append(f"  - `{s['label']}`: " + ", ".join(f"{k}={v!r}" for k, v in s["hyperparameters"].items()))
     versions = manifest.get("versions", {})
     machine = manifest.get("machine", {})
     lines += [f"- Machine: {machine.get('cpu', '?')}, {machine.get('cores', '?')} cores. Versions: "
               + ", ".join(f"{k} {v}" for k, v in versions.items()) + f". Git commit {manifest.get('git_commit')}.",
-              ""]
+              f"- Runs: {len(records)} of {sweep.expected} stored"
+              + (f"; {sweep.other} stored runs of other versions are kept in the folder but not used" if sweep.other
+                 else "") + ".", ""]
+    if comparison:
+        lines += ["## Against the committed reference", ""] + [f"- {c.strip()}" for c in comparison] + [""]
 
-    lines += ["## The paper's numbers beside ours", ""]
-    ours = {s: summary[(summary["problem"] == main_problem.label) & (summary["solver"] == s)] for s in ("ga", "qga")}
-    published = problem.evaluate_full(np.vstack([B_GA, B_QGA]))
-    best = min((r for r in records if r["status"] == "ok"), key=lambda r: r["fun"], default=None)
-    rows = [["quantity", "paper", "this reconstruction"]]
-    for s, key, it in (("ga", "J_GA", "iterations_GA"), ("qga", "J_QGA", "iterations_QGA")):
-        row = ours[s]
-        if len(row):
-            rows.append([f"{s.upper()} objective J (median over seeds; best)", f"{PAPER[key]:g}",
-                         f"{row['median'].iloc[0]:.4g}; best {row['best'].iloc[0]:.4g}"])
-            rows.append([f"{s.upper()} converged after (generations)", f"{PAPER[it]}",
-                         f"{row['median_generations_to_convergence'].iloc[0]:.0f} (median, last improvement)"])
-    for label, k in (("b_GA as published", 0), ("b_QGA as published", 1)):
-        rows.append([f"{label}: J / attitude error / EE error", "0.385 / — / —" if k == 0 else
-                     "-2.2e-4 / — / 2.78e-2 m",
-                     f"{published['objective'][k]:.4g} / {published['attitude_error_deg'][k]:.2f}° / "
-                     f"{published['ee_error'][k]:.3g} m"])
-    if best is not None:
-        fin = best.get("final", {})
-        rows.append(["final EE deviation of the best solution", f"{PAPER['ee_deviation']:g} m",
-                     f"{fin.get('ee_error', float('nan')):.3g} m ({best['solver']['label']}, attitude error "
-                     f"{fin.get('attitude_error_deg', float('nan')):.2f}°)"])
-    if best is not None:
-        from .quaternion import angle_between
-        from .reference import final_attitude
-
-        x_best = np.asarray(best["x"])
-        q_fast = problem.final_attitude(x_best)[0]
-        q_ref = final_attitude(problem, x_best)
-        rows.append(["best solution re-simulated with DOP853 (rtol 1e-12)", "—",
-                     f"attitude error {np.degrees(angle_between(q_ref, problem.spec.qd)):.4f}° vs "
-                     f"{np.degrees(angle_between(q_fast, problem.spec.qd)):.4f}° from the fast path "
-                     f"(they differ by {angle_between(q_fast, q_ref):.2g} rad)"])
-    rows.append(["tolerances", "0.05 m, 5°", f"{problem.spec.ee_tolerance} m, {problem.spec.attitude_tolerance_deg}°"])
-    for s in ("qga", "ga"):
-        row = ours[s]
-        if len(row):
-            rows.append([f"{s.upper()} runs meeting both tolerances",
-                         "met (EE deviation 2.78e-2 m)" if s == "qga" else "not stated",
-                         f"{row['success_rate'].iloc[0]:.0%}"])
-    lines += _table(rows) + [""]
-    lines += ["The paper's J_QGA is negative, which eq. 14 (a sum of norms) cannot be; see the reconstruction "
-              "notes.", ""]
+    lines += _paper_table(records, summary, entries, problems)
+    lines += _success_table(summary, entries, suite["solvers"])
 
     lines += ["## Verdict", "", "Claim: *\"the QGA converges more rapidly and has a more accurate output than the "
-              "GA\"*, tested at equal evaluation budgets with two-sided Mann–Whitney U tests (Holm-corrected over "
-              "the comparisons below) and the Vargha–Delaney A12 = P(QGA run better than GA run).", ""]
-    sentences, vrows = verdict(records, main_problem.label, suite.budget)
-    lines += [f"- {s}" for s in sentences] + [""]
-    if vrows:
-        lines += _table([["measure", "median QGA", "median GA", "p", "A12 (QGA better)", "p (Holm)"]]
-                        + [[r[0], _fmt(float(r[1])), _fmt(float(r[2])), _fmt(r[3], ".2g"), _fmt(r[4], ".2f"),
-                            _fmt(r[5], ".2g")] for r in vrows]) + [""]
-    lines += ["### QGA and GA against the other solvers", ""]
-    sub = pairwise[(pairwise["problem"] == main_problem.label)
-                   & (pairwise["solver_a"].isin(["qga", "ga"]) | pairwise["solver_b"].isin(["qga", "ga"]))]
-    lines += _table([["A", "B", "median A", "median B", "p (Holm)", "A12 (A better)", "better"]]
-                    + [[r.solver_a, r.solver_b, _fmt(r.median_a), _fmt(r.median_b), _fmt(r.p_holm, ".2g"),
-                        _fmt(r.A12, ".2f"), r.better] for r in sub.itertuples()]) + [""]
-    order = summary[summary["problem"] == main_problem.label].sort_values("median")
-    lines += ["Ranking by median final objective: " + ", ".join(
-        f"{r.solver} ({r.median:.4g})" for r in order.itertuples()) + ".", ""]
+              "GA\"*, tested at equal evaluation budgets on each problem with two-sided Mann–Whitney U tests "
+              "(Holm-corrected over the comparisons of that problem) and the Vargha–Delaney A12 = P(QGA run better "
+              "than GA run).", ""]
+    for e in entries:
+        label = e["label"]
+        lines += [f"### {label}", ""]
+        sentences, vrows = verdict(records, label, suite["budget"])
+        lines += [f"- {s}" for s in sentences] + [""]
+        if vrows:
+            lines += _table([["measure", "median QGA", "median GA", "p", "A12 (QGA better)", "p (Holm)"]]
+                            + [[r[0], _fmt(float(r[1])), _fmt(float(r[2])), _fmt(r[3], ".2g"), _fmt(r[4], ".2f"),
+                                _fmt(r[5], ".2g")] for r in vrows]) + [""]
+        sub = pairwise[(pairwise["problem"] == label)
+                       & (pairwise["solver_a"].isin(["qga", "ga"]) | pairwise["solver_b"].isin(["qga", "ga"]))]
+        lines += ["QGA and GA against the other solvers:", ""]
+        lines += _table([["A", "B", "median A", "median B", "p (Holm)", "A12 (A better)", "better"]]
+                        + [[r.solver_a, r.solver_b, _fmt(r.median_a), _fmt(r.median_b), _fmt(r.p_holm, ".2g"),
+                            _fmt(r.A12, ".2f"), r.better] for r in sub.itertuples()]) + [""]
+        order = summary[summary["problem"] == label].sort_values("median")
+        lines += ["Ranking by median final objective: " + ", ".join(
+            f"{r.solver} ({r.median:.4g})" for r in order.itertuples()) + ".", ""]
 
-    lines += ["## Summary", ""]
-    cols = ["problem", "solver", "runs", "failed", "success_rate", "best", "median", "iqr",
-            "median_attitude_error_deg", "median_ee_error_m", "median_generations_to_convergence",
-            "median_wall_time_s"]
+    lines += ["## Summary", "",
+              "Failed runs count as runs that reached nothing (f = inf, unsuccessful, charged their budget in ERT). "
+              f"`converged` / `still_improving`: runs whose best-so-far did / did not stop improving by more than "
+              f"{rec.CONVERGENCE_RTOL:g} (relative) before the last {rec.CONVERGENCE_WINDOW:.0%} of the budget.", ""]
+    cols = ["problem", "solver", "runs", "failed", "success_rate", "ert_success", "best", "median", "iqr",
+            "median_attitude_error_deg", "median_ee_error_m", "converged", "still_improving",
+            "median_evaluations_to_convergence", "median_wall_time_s"]
     lines += [analysis.to_markdown(summary[cols]), "## Pairwise comparisons", "",
               analysis.to_markdown(pairwise), "## Figures", ""]
-    figs = folder / "figures"
-    for name, caption in (("fig5_convergence_ga", "Fig. 5: GA convergence"),
-                          ("fig6_convergence_qga", "Fig. 6: QGA convergence"),
-                          (f"ecdf_{main_problem.label}", "ECDF of runtimes to targets"),
-                          (f"boxplot_{main_problem.label}", "final objective per solver"),
-                          ("fig7_joint_angles", "Fig. 7: joint angles of the best solution"),
-                          ("fig8_base_attitude_error", "Fig. 8: base attitude error"),
-                          ("fig9_base_position", "Fig. 9: base position"),
-                          ("fig10_ee_position", "Fig. 10: end-effector position"),
-                          ("fig11_ee_distance", "Fig. 11: end-effector distance to the target"),
-                          ("robot_3d", "the manipulator at the initial and final configurations")):
-        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
-        if (figs / f"{safe}.png").exists():
-            lines += [f"![{caption}](figures/{safe}.png)", ""]
+    lines += _figures(folder, entries)
     path = folder / "REPORT.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _row(summary, problem: str, solver: str):
+    row = summary[(summary["problem"] == problem) & (summary["solver"] == solver)]
+    return row.iloc[0] if len(row) else None
+
+
+def _paper_table(records, summary, entries, problems) -> list[str]:
+    labels = [e["label"] for e in entries]
+    rows = [["quantity", "paper"] + labels]
+    for s, key, it in (("ga", "J_GA", "iterations_GA"), ("qga", "J_QGA", "iterations_QGA")):
+        cells, conv = [], []
+        for label in labels:
+            row = _row(summary, label, s)
+            cells.append("—" if row is None else f"{row['median']:.4g}; best {row['best']:.4g}")
+            conv.append("—" if row is None else f"{row['converged']} of {row['runs']} runs converged "
+                        f"(median {_fmt(row['median_evaluations_to_convergence'], '.0f')} evaluations)")
+        rows.append([f"{s.upper()} objective J (median over seeds; best)", f"{PAPER[key]:g}"] + cells)
+        rows.append([f"{s.upper()} converged after", f"{PAPER[it]} iterations"] + conv)
+    main = problems[labels[0]]
+    if main is not None:
+        published = main.evaluate_full(np.vstack([B_GA, B_QGA]))
+        for name, k in (("b_GA as published", 0), ("b_QGA as published", 1)):
+            cells = []
+            for label in labels:
+                p = problems[label]
+                full = published if p is main else (p.evaluate_full(np.vstack([B_GA, B_QGA])) if p else None)
+                cells.append("—" if full is None else f"{full['objective'][k]:.4g} / "
+                             f"{full['attitude_error_deg'][k]:.2f}° / {full['ee_error'][k]:.3g} m")
+            rows.append([f"{name}: J / attitude error / EE error",
+                         "0.385 / — / —" if k == 0 else "-2.2e-4 / — / 2.78e-2 m"] + cells)
+    best_cells, ref_cells = [], []
+    from .quaternion import angle_between
+    from .reference import final_attitude
+
+    for label in labels:
+        ok = [r for r in records if r["problem"]["label"] == label and rec.ok(r)]
+        best = min(ok, key=lambda r: r["fun"], default=None)
+        if best is None:
+            best_cells.append("—")
+            ref_cells.append("—")
+            continue
+        fin = best.get("final", {})
+        best_cells.append(f"{fin.get('ee_error', float('nan')):.3g} m ({best['solver']['label']}, attitude error "
+                          f"{fin.get('attitude_error_deg', float('nan')):.3g}°)")
+        p = problems[label]
+        if p is None:
+            ref_cells.append("—")
+            continue
+        x_best = np.asarray(best["x"])
+        q_fast = p.final_attitude(x_best)[0]
+        q_ref = final_attitude(p, x_best)
+        ref_cells.append(f"attitude error {np.degrees(angle_between(q_ref, p.spec.qd)):.4g}° vs "
+                         f"{np.degrees(angle_between(q_fast, p.spec.qd)):.4g}° from the fast path (they differ by "
+                         f"{angle_between(q_fast, q_ref):.2g} rad)")
+    rows.append(["final EE deviation of the best solution", f"{PAPER['ee_deviation']:g} m"] + best_cells)
+    rows.append(["best solution re-simulated with DOP853 (rtol 1e-12)", "—"] + ref_cells)
+    for s in ("qga", "ga"):
+        cells = []
+        for label in labels:
+            row = _row(summary, label, s)
+            cells.append("—" if row is None else f"{row['success_rate']:.0%}")
+        rows.append([f"{s.upper()} runs meeting both tolerances",
+                     "met (EE deviation 2.78e-2 m)" if s == "qga" else "not stated"] + cells)
+    return (["## The paper's numbers beside ours", ""] + _table(rows)
+            + ["", "The paper's J_QGA is negative, which eq. 14 (a sum of norms) cannot be; see the reconstruction "
+                   "notes.", ""])
+
+
+def _success_table(summary, entries, solvers) -> list[str]:
+    labels = [e["label"] for e in entries]
+    head = ["solver"] + [f"{label}: {what}" for label in labels for what in ("success", "ERT to tolerances")]
+    rows = [head]
+    for s in solvers:
+        cells = [s["label"]]
+        for label in labels:
+            row = _row(summary, label, s["label"])
+            cells += ["—", "—"] if row is None else [f"{row['success_rate']:.0%}", _fmt(float(row["ert_success"]), ".0f")]
+        rows.append(cells)
+    return (["## Success at the paper's tolerances", "",
+             "Success rate: runs whose final plan meets both tolerances (EE error and attitude error). ERT to "
+             "tolerances (COCO's expected running time): evaluations summed over all runs up to the first evaluated "
+             "plan that met both tolerances (the whole run when none did) divided by the number of runs that met "
+             "them; ∞ when no run did.", ""] + _table(rows) + [""])
+
+
+def _figures(folder: Path, entries) -> list[str]:
+    lines = []
+    figs = folder / "figures"
+    for i, e in enumerate(entries):
+        label = e["label"]
+        safe_label = "".join(c if c.isalnum() or c in "-_." else "_" for c in label)
+        sub, suffix = ("", "") if i == 0 else (f"{safe_label}/", f"_{safe_label}")
+        lines += [f"### {label}", ""]
+        for name, caption in ((f"fig5_convergence_ga{suffix}", "Fig. 5: GA convergence"),
+                              (f"fig6_convergence_qga{suffix}", "Fig. 6: QGA convergence"),
+                              (f"ecdf_{label}", "ECDF of runtimes to targets"),
+                              (f"boxplot_{label}", "final objective per solver"),
+                              (f"{sub}fig7_joint_angles", "Fig. 7: joint angles of the best solution"),
+                              (f"{sub}fig8_base_attitude_error", "Fig. 8: base attitude error"),
+                              (f"{sub}fig9_base_position", "Fig. 9: base position"),
+                              (f"{sub}fig10_ee_position", "Fig. 10: end-effector position"),
+                              (f"{sub}fig11_ee_distance", "Fig. 11: end-effector distance to the target"),
+                              (f"{sub}robot_3d", "the manipulator at the initial and final configurations")):
+            safe = "/".join("".join(c if c.isalnum() or c in "-_." else "_" for c in part) for part in name.split("/"))
+            if (figs / f"{safe}.png").exists():
+                lines += [f"![{caption}, {label}](figures/{safe}.png)", ""]
+    return lines
 
 
 def _table(rows: list[list]) -> list[str]:

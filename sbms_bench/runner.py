@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import records
 from .storage import OutputError, Store
 from .suite import Run, Suite
 
@@ -37,16 +38,21 @@ def execute(run: Run) -> dict:
     from .solvers import minimize
 
     record = {
-        "key": run.key, "problem": {"name": run.problem.name, "options": run.problem.options,
-                                     "label": run.problem.label},
+        "schema": records.SCHEMA, "key": run.key,
+        "problem": {"name": run.problem.name, "options": run.problem.options, "label": run.problem.label,
+                    "digest": run.problem.digest, "dim": run.problem.dim},
         "solver": {"name": run.solver.name, "options": run.solver.options,
                    "hyperparameters": run.solver.hyperparameters, "hash": run.solver.hash,
                    "label": run.solver.label},
-        "repetition": run.repetition, "seed": str(run.seed), "budget": run.budget,
+        "repetition": run.repetition, "seed": str(run.seed), "suite_seed": run.suite_seed, "budget": run.budget,
     }
     start = time.perf_counter()
     try:
         problem = get_problem(run.problem.name, **run.problem.options)
+        if problem.digest != run.problem.digest:
+            # the worker resolved another problem (another file, code or arithmetic): never store it as this run
+            raise RuntimeError(f"problem digest {problem.digest} on this worker differs from {run.problem.digest} "
+                               f"where the suite was read; the problem does not resolve to the same bits here")
         result = minimize(problem, run.solver.name, budget=run.budget, seed=run.seed,
                           **run.solver.hyperparameters)
         iterations = result.history["iterations"]
@@ -54,7 +60,7 @@ def execute(run: Run) -> dict:
             "status": "ok", "error": None, "x": np.asarray(result.x).tolist(), "fun": float(result.fun),
             "nfev": int(result.nfev), "nit": int(result.nit), "message": result.message,
             "wall_time": float(result.wall_time), "eval_time": float(result.eval_time),
-            "trace": _trace_points(result.history["best"]),
+            "trace": _trace_points(result.history["best"]), "first_success": result.history.get("first_success"),
             "iterations": iterations[["iteration", "nfev", "best", "time"]].to_numpy().tolist(),
         })
         if hasattr(problem, "evaluate_full"):
@@ -140,6 +146,13 @@ def run_suite(suite: Suite, out: str | Path, workers: int | None = None, schedul
     store.clean_partial_files()
     runs = suite.runs()
     todo = [r for r in runs if not store.has(r)]
+    for err in store.moved_aside:
+        log(f"unreadable record {err.path} ({err.reason}): kept as {Path(err.path).name}.unreadable, recomputing")
+    stale = [r for r in todo if store.stale(r)]
+    if stale:
+        labels = sorted({r.problem.label for r in stale})
+        log(f"{len(stale)} stored runs are stale (computed on another version of {', '.join(labels)}): they are "
+            f"kept but not used, and the current ones are computed")
     stored_before = len(runs) - len(todo)
     start = time.perf_counter()
     if not todo:

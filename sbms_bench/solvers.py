@@ -192,8 +192,10 @@ class Budget:
     best_f: float = np.inf
     best_x: np.ndarray | None = None
     iterations: list = field(default_factory=list)
+    first_success: int | None = None  # evaluation that first met the task's success tolerances
 
     def __post_init__(self):
+        self._full = hasattr(self.problem, "evaluate_full") and hasattr(self.problem, "success_tolerances")
         self.dim = int(self.problem.dim)
         self.lower = np.asarray(self.problem.lower, dtype=float).copy()
         self.upper = np.asarray(self.problem.upper, dtype=float).copy()
@@ -218,7 +220,13 @@ class Budget:
             raise BudgetExhausted
         take = min(len(X), self.remaining)
         t0 = time.perf_counter()
-        f = np.array(self.problem.evaluate(X[:take]), dtype=float).reshape(take)  # ours, not a view
+        if self._full:  # the same objective, plus whether each point meets the task's tolerances
+            full = self.problem.evaluate_full(X[:take])
+            f = np.array(full["objective"], dtype=float).reshape(take)
+            if self.first_success is None and full["success"].any():
+                self.first_success = self.nfev + int(np.argmax(full["success"])) + 1
+        else:
+            f = np.array(self.problem.evaluate(X[:take]), dtype=float).reshape(take)  # ours, not a view
         self.eval_time += time.perf_counter() - t0
         nan = np.isnan(f)
         if nan.any():  # a NaN objective never counts as best
@@ -285,8 +293,10 @@ def minimize(problem, solver: str = "de", budget: int = 10_000, seed: int | np.r
     scipy.optimize.OptimizeResult
         ``x``, ``fun``, ``nfev``, ``nit``, ``success``, ``message``, ``wall_time``,
         ``eval_time``, ``solver``, ``hyperparameters`` and ``history`` (a dict:
-        ``best`` — best-so-far after every evaluation — and ``iterations`` — a
-        pandas DataFrame with one row per generation/iteration).
+        ``best`` — best-so-far after every evaluation —, ``iterations`` — a
+        pandas DataFrame with one row per generation/iteration — and, for planning
+        problems, ``first_success`` — the evaluation that first met the task's
+        success tolerances, or None).
     """
     import pandas as pd
 
@@ -317,5 +327,6 @@ def minimize(problem, solver: str = "de", budget: int = 10_000, seed: int | np.r
     return OptimizeResult(
         x=tracked.best_x, fun=tracked.best_f, nfev=tracked.nfev, nit=len(tracked.iterations), success=True,
         message=message, wall_time=wall, eval_time=tracked.eval_time, solver=info.name, hyperparameters=params,
-        history={"best": tracked.trace(), "iterations": pd.DataFrame(tracked.iterations)},
+        history={"best": tracked.trace(), "iterations": pd.DataFrame(tracked.iterations),
+                 "first_success": tracked.first_success},
     )

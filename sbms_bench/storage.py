@@ -2,13 +2,16 @@
 
 Layout of an output folder::
 
-    manifest.json                      the suite, versions, git commit, machine
-    runs/<problem>/<solver>-<hash>/seed<S>-budget<B>/rep-<k>.json
+    manifest.json                      the suite as it last ran, versions, git commit, machine
+    runs/<problem>/<digest>/<solver>-<hash>/seed<S>-budget<B>/rep-<k>.json
 
-A record is keyed by (problem with options, solver, hyperparameter hash, suite
-seed, budget, repetition); a record that exists is never rewritten, so an interrupted sweep
-resumes by computing only what is missing and a changed hyperparameter makes new
-records beside the old ones.
+A record's place is its identity (``records.run_key``): problem with options and
+the digest of the resolved problem, solver with its hyperparameter hash, suite
+seed, budget, repetition. A record that exists is never rewritten, so an
+interrupted sweep resumes by computing only what is missing; a changed
+hyperparameter or a changed problem (another digest) makes new records beside
+the old ones, which are reported as stale and never mixed in. A record that
+cannot be read is moved aside (``rep-<k>.json.unreadable``) and recomputed.
 """
 
 from __future__ import annotations
@@ -18,16 +21,25 @@ import os
 import platform
 import re
 import subprocess
+import warnings
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
+from . import records as rec
 from .suite import Run, Suite, _jsonable, stable_hash
+
+MANIFEST_FORMAT = 2
 
 
 class OutputError(ValueError):
     def __init__(self, source, fieldname: str, message: str):
         self.source, self.field, self.message = str(source), fieldname, message
         super().__init__(f"{source}: {fieldname}: {message}")
+
+
+class UnreadableRecordWarning(UserWarning):
+    """A stored record that cannot be read; it is left out and recomputed on the next run."""
 
 
 def atomic_write_json(path: Path, data) -> None:
@@ -45,42 +57,76 @@ def _slug(text: str) -> str:
     return slug if len(slug) <= 80 else f"{slug[:60]}-{stable_hash(text, 10)}"
 
 
+@dataclass
+class Scan:
+    """What a folder's runs/ holds: readable records and the files that are not."""
+
+    records: list[dict] = field(default_factory=list)
+    unreadable: list[rec.RecordError] = field(default_factory=list)
+
+    def warn(self) -> None:
+        for err in self.unreadable:
+            warnings.warn(f"{err}; left out (the next run of the sweep recomputes it)", UnreadableRecordWarning,
+                          stacklevel=3)
+
+
 class Store:
     """The records of one output folder."""
 
     def __init__(self, folder: str | Path):
         self.folder = Path(folder)
         self.runs_dir = self.folder / "runs"
+        self.moved_aside: list[rec.RecordError] = []  # unreadable records found by has()
+
+    def _problem_dir(self, run: Run) -> Path:
+        name = run.problem.name
+        slug = _slug(run.problem.label if not Path(name).exists()
+                     else f"{Path(name).stem}-{stable_hash(run.problem.label, 8)}")
+        return self.runs_dir / slug
+
+    def _tail(self, run: Run) -> Path:
+        # suite seed and budget are part of the key: changing either makes new runs
+        return (Path(f"{_slug(run.solver.name)}-{run.solver.hash}") / f"seed{run.suite_seed}-budget{run.budget}"
+                / f"rep-{run.repetition}.json")
 
     def path(self, run: Run) -> Path:
-        problem = _slug(run.problem.label if not Path(run.problem.name).exists()
-                        else f"{Path(run.problem.name).stem}-{stable_hash(run.problem.label, 8)}")
-        # suite seed and budget are part of the key: changing either makes new runs
-        return (self.runs_dir / problem / f"{_slug(run.solver.name)}-{run.solver.hash}"
-                / f"seed{run.suite_seed}-budget{run.budget}" / f"rep-{run.repetition}.json")
+        return self._problem_dir(run) / run.problem.digest / self._tail(run)
 
     def has(self, run: Run) -> bool:
-        return self.path(run).exists()
+        """A readable record of this run is stored. An unreadable one is moved aside
+        (kept as ``.unreadable``, named in a warning) so that the run is recomputed."""
+        path = self.path(run)
+        if not path.exists():
+            return False
+        try:
+            rec.read(path)
+        except rec.RecordError as err:
+            aside = path.with_name(path.name + ".unreadable")
+            os.replace(path, aside)
+            self.moved_aside.append(err)
+            return False
+        return True
+
+    def stale(self, run: Run) -> list[Path]:
+        """Records of the same run computed on another version of its problem (another digest)."""
+        problem_dir = self._problem_dir(run)
+        if not problem_dir.is_dir():
+            return []
+        tail = self._tail(run)
+        return [d / tail for d in sorted(problem_dir.iterdir())
+                if d.name != run.problem.digest and (d / tail).exists()]
 
     def write(self, run: Run, record: dict) -> None:
         atomic_write_json(self.path(run), record)
 
-    def records(self) -> list[dict]:
-        """Every stored record (of any suite version that wrote into this folder)."""
-        out = []
-        for path in sorted(self.runs_dir.glob("*/*/*/rep-*.json")):
-            with open(path) as fh:
-                out.append(json.load(fh))
-        return out
-
-    def records_for(self, suite: Suite) -> list[dict]:
-        """The records of the suite's runs, in suite order (missing ones skipped)."""
-        out = []
-        for run in suite.runs():
-            path = self.path(run)
-            if path.exists():
-                with open(path) as fh:
-                    out.append(json.load(fh))
+    def scan(self) -> Scan:
+        """Every record file in the folder, of any suite version that wrote into it."""
+        out = Scan()
+        for path in sorted(self.runs_dir.glob("*/*/*/*/rep-*.json")):
+            try:
+                out.records.append(rec.read(path))
+            except rec.RecordError as err:
+                out.unreadable.append(err)
         return out
 
     def clean_partial_files(self) -> int:
@@ -99,8 +145,14 @@ class Store:
     def read_manifest(self) -> dict | None:
         if not self.manifest_path.exists():
             return None
-        with open(self.manifest_path) as fh:
-            return json.load(fh)
+        try:
+            with open(self.manifest_path) as fh:
+                manifest = json.load(fh)
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise OutputError(self.manifest_path, "(file)", f"cannot be read: {exc}") from None
+        if not isinstance(manifest, dict):
+            raise OutputError(self.manifest_path, "(file)", "not a JSON object")
+        return manifest
 
     def claim(self, suite: Suite) -> dict:
         """Check the folder holds no other suite's results, then (re)write the manifest."""
@@ -111,7 +163,9 @@ class Store:
         if old is None and self.folder.exists() and any(self.folder.iterdir()):
             raise OutputError(self.folder, "--out", "is not empty and holds no sbms-bench manifest")
         manifest = {
+            "format": MANIFEST_FORMAT,
             "suite": suite.raw | {"name": suite.name},
+            "resolved": suite.resolved(),
             "suite_file": suite.source,
             "runs": len(suite.runs()),
             "versions": package_versions(),
@@ -124,6 +178,51 @@ class Store:
         }
         atomic_write_json(self.manifest_path, manifest)
         return manifest
+
+
+@dataclass
+class Sweep:
+    """A stored sweep, read on its own: the suite as it last ran (from the manifest)
+    and the stored records of its runs."""
+
+    folder: Path
+    manifest: dict
+    suite: dict  # manifest["resolved"]: name, seed, seeds, budget, targets, problems, solvers
+    records: list[dict]  # the suite's stored runs, in suite order
+    expected: int  # runs in the suite
+    other: int  # stored records of other versions (stale problem digests, other settings)
+    unreadable: list[rec.RecordError]
+
+    @property
+    def name(self) -> str:
+        return self.suite["name"]
+
+    def keys(self) -> list[str]:
+        return [rec.run_key(p["label"], p["digest"], s["name"], s["hash"], self.suite["seed"], self.suite["budget"],
+                            k)
+                for p in self.suite["problems"] for s in self.suite["solvers"] for k in range(self.suite["seeds"])]
+
+
+def load_sweep(folder: str | Path, warn: bool = True) -> Sweep:
+    """Read a results folder without today's registries: which runs belong to it is
+    in its manifest, what they found is in the records. Unreadable records are named
+    in a warning and left out."""
+    store = Store(folder)
+    manifest = store.read_manifest()
+    if manifest is None:
+        raise OutputError(folder, "manifest.json", "missing: not an sbms-bench results folder")
+    if manifest.get("format") != MANIFEST_FORMAT or not isinstance(manifest.get("resolved"), dict):
+        raise OutputError(store.manifest_path, "format", f"written by another version of sbms-bench (format "
+                                                         f"{manifest.get('format', 1)!r}, this one reads "
+                                                         f"{MANIFEST_FORMAT}); rerun the sweep into a new folder")
+    resolved = manifest["resolved"]
+    scan = store.scan()
+    if warn:
+        scan.warn()
+    order = {key: i for i, key in enumerate(Sweep(store.folder, manifest, resolved, [], 0, 0, []).keys())}
+    current = sorted((r for r in scan.records if r["key"] in order), key=lambda r: order[r["key"]])
+    return Sweep(store.folder, manifest, resolved, current, len(order), len(scan.records) - len(current),
+                 scan.unreadable)
 
 
 def package_versions() -> dict:

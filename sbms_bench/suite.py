@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .records import run_key
+
 
 class SuiteError(ValueError):
     def __init__(self, source, fieldname: str, message: str):
@@ -44,6 +46,8 @@ def _jsonable(value):
 class ProblemEntry:
     name: str
     options: dict
+    digest: str = ""  # of the resolved problem (``problem.digest``): part of every run's identity
+    dim: int = 0
 
     @property
     def label(self) -> str:
@@ -89,8 +93,8 @@ class Run:
 
     @property
     def key(self) -> str:
-        return (f"{self.problem.label}|{self.solver.name}-{self.solver.hash}|seed{self.suite_seed}"
-                f"|budget{self.budget}|{self.repetition}")
+        return run_key(self.problem.label, self.problem.digest, self.solver.name, self.solver.hash,
+                       self.suite_seed, self.budget, self.repetition)
 
 
 @dataclass
@@ -114,9 +118,18 @@ class Suite:
                                    self.seed))
         return out
 
-    def identity(self) -> dict:
-        """What makes two suites the same for an output folder (its name)."""
-        return {"name": self.name}
+    def resolved(self) -> dict:
+        """The suite as it ran: every problem with its digest, every solver with its
+        complete hyperparameters. Stored in the manifest, so that a results folder
+        is read without today's registries."""
+        return {
+            "name": self.name, "seed": self.seed, "seeds": self.seeds, "budget": self.budget,
+            "targets": self.targets,
+            "problems": [{"name": p.name, "options": p.options, "label": p.label, "digest": p.digest, "dim": p.dim}
+                         for p in self.problems],
+            "solvers": [{"name": s.name, "options": s.options, "hyperparameters": s.hyperparameters,
+                         "hash": s.hash, "label": s.label} for s in self.solvers],
+        }
 
 
 def derive_seed(suite_seed: int, problem: str, solver: str, repetition: int) -> int:
@@ -197,10 +210,10 @@ def suite_from_dict(data: dict, source) -> Suite:
             elif not Path(pname).exists():
                 raise SuiteError(source, f"{where}.name", f"unknown problem {pname!r}{_closest(pname, problem_names)}")
         try:
-            get_problem(pname, **options)
+            problem = get_problem(pname, **options)
         except (ProblemFileError, UnknownProblem, ValueError, TypeError) as exc:
             raise SuiteError(source, f"{where}.options", str(exc)) from None
-        problems.append(ProblemEntry(pname, dict(options)))
+        problems.append(ProblemEntry(pname, dict(options), problem.digest, int(problem.dim)))
     labels = [p.label for p in problems]
     if len(set(labels)) != len(labels):
         raise SuiteError(source, "problems", "the same problem with the same options is listed twice")

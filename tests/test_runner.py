@@ -18,6 +18,7 @@ from sbms_bench.cli import main
 from sbms_bench.report import export_ioh, read_ioh_dat, write_tables
 from sbms_bench.runner import run_suite
 from sbms_bench.solvers import available_solvers, register_solver
+from sbms_bench import records
 from sbms_bench.storage import Store
 from sbms_bench.suite import SuiteError, load_suite
 
@@ -54,8 +55,7 @@ def comparable(folder: Path) -> dict:
     for name in ("summary", "pairwise", "convergence"):
         frame = pd.read_csv(folder / f"{name}.csv")
         out[name] = frame.drop(columns=[c for c in frame.columns if c in TIMING])
-    out["records"] = {r["key"]: {k: v for k, v in r.items() if k not in TIMING | {"iterations"}}
-                      | {"iterations": [row[:3] for row in r["iterations"]]} for r in Store(folder).records()}
+    out["records"] = {r["key"]: records.comparable(r) for r in Store(folder).scan().records}
     return out
 
 
@@ -69,7 +69,7 @@ def test_seeds_do_not_depend_on_worker_count(tmp_path):
     suite = load_suite(write_suite(tmp_path))
     for workers, out in ((1, "one"), (2, "two")):
         run_suite(suite, tmp_path / out, workers=workers, progress=False, log=lambda *a: None)
-        write_tables(tmp_path / out, suite)
+        write_tables(tmp_path / out)
     assert_same(comparable(tmp_path / "one"), comparable(tmp_path / "two"))
     # one stream per (problem, solver, repetition); configurations of one solver share
     # them (common random numbers), so they are compared on paired seeds
@@ -96,7 +96,7 @@ def test_changed_hyperparameter_adds_runs_and_keeps_old_ones(tmp_path):
     assert report.done == 6  # only the changed solver's runs (2 problems x 3 seeds)
     new = set((tmp_path / "out" / "runs").rglob("*.json"))
     assert old < new and len(new) == len(old) + 6
-    tables = write_tables(tmp_path / "out", suite)
+    tables = write_tables(tmp_path / "out")
     assert set(tables["summary"]["solver"]) == {"random", "random[population=30]"}
 
 
@@ -115,11 +115,11 @@ def test_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
     path = write_suite(tmp_path, name="f", text=text.format(name="f", seeds=2, budget=300, pop=20))
     report = run_suite(load_suite(path), tmp_path / "out", workers=2, progress=False, log=lambda *a: None)
     assert report.done == 8 and report.failed == 4
-    records = Store(tmp_path / "out").records()
+    records = Store(tmp_path / "out").scan().records
     failed = [r for r in records if r["status"] == "failed"]
     assert len(failed) == 4 and all("RuntimeError: deliberate failure" in r["error"] for r in failed)
     assert all(r["status"] == "ok" for r in records if r["solver"]["name"] == "random")
-    tables = write_tables(tmp_path / "out", load_suite(path))
+    tables = write_tables(tmp_path / "out")
     row = tables["summary"][tables["summary"]["solver"] == "explodes-test"]
     assert (row["failed"] == 2).all() and (row["runs"] == 2).all()
 
@@ -141,10 +141,10 @@ def test_sweep_survives_kill_9_and_resumes_to_identical_tables(tmp_path):
         json.loads(f.read_text())  # every stored record is whole
     report = run_suite(load_suite(path), out, workers=2, progress=False, log=lambda *a: None)
     assert report.stored_before == stored and report.done == 24 - stored
-    write_tables(out, load_suite(path))
+    write_tables(out)
     ref = tmp_path / "ref"
     run_suite(load_suite(path), ref, workers=2, progress=False, log=lambda *a: None)
-    write_tables(ref, load_suite(path))
+    write_tables(ref)
     assert_same(comparable(out), comparable(ref))
     assert not list(out.rglob(".*.tmp"))
 
@@ -167,7 +167,7 @@ def test_dask_cluster_on_loopback_survives_a_dead_worker(tmp_path):
         assert proc.returncode == 0, stderr
     local = tmp_path / "local"
     run_suite(load_suite(path), local, workers=2, progress=False, log=lambda *a: None)
-    write_tables(local, load_suite(path))
+    write_tables(local)
     assert_same(comparable(out), comparable(local))
 
 
@@ -235,7 +235,7 @@ def test_ioh_export_matches_the_records(tmp_path):
     out = export_ioh(tmp_path / "out")
     infos = sorted(out.rglob("*.info"))
     assert len(infos) == 4  # 2 solvers x 2 problems
-    records = Store(tmp_path / "out").records()
+    records = Store(tmp_path / "out").scan().records
     for info in infos:
         head, comment, data = info.read_text().splitlines()
         assert "funcId = " in head and "DIM = " in head and "algId = " in head and comment == "%"

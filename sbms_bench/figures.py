@@ -61,14 +61,16 @@ def ecdf_figure(records: list[dict], problem: str, out: Path, n_targets: int = 3
 
     The objective has no known optimum and spans one order of magnitude, so the
     targets are equally spaced from the median first value down to f_ref, the
-    best value any run found (COCO's log-spaced f - f_opt targets need f_opt)."""
-    recs = [r for r in records if r["problem"]["label"] == problem and r["status"] == "ok"]
-    if not recs:
+    best value any run found (COCO's log-spaced f - f_opt targets need f_opt).
+    Failed runs take part as runs that reach no target."""
+    recs = [r for r in records if r["problem"]["label"] == problem]
+    ok = [r for r in recs if r["status"] == "ok"]
+    if not ok:
         return []
-    f_ref = min(r["fun"] for r in recs)
-    spread = float(np.median([r["trace"][0][1] for r in recs])) - f_ref
+    f_ref = min(r["fun"] for r in ok)
+    spread = float(np.median([r["trace"][0][1] for r in ok])) - f_ref
     targets = f_ref + max(spread, 1e-12) * np.linspace(1.0, 0.0, n_targets)
-    budget = max(r["nfev"] for r in recs)
+    budget = max(r["budget"] for r in recs)
     grid = np.unique(np.logspace(0, np.log10(budget), 200).astype(int))
     fig, ax = plt.subplots(figsize=(6.0, 3.8))
     for solver in dict.fromkeys(r["solver"]["label"] for r in recs):

@@ -197,13 +197,14 @@ class Sweep:
     def name(self) -> str:
         return self.suite["name"]
 
-    def keys(self) -> list[str]:
-        return [rec.run_key(p["label"], p["digest"], s["name"], s["hash"], self.suite["seed"], self.suite["budget"],
-                            k)
-                for p in self.suite["problems"] for s in self.suite["solvers"] for k in range(self.suite["seeds"])]
+
+def _keys(resolved: dict) -> list[str]:
+    """The run keys of a resolved suite, in suite order (as ``Suite.runs``)."""
+    return [rec.run_key(p["label"], p["digest"], s["name"], s["hash"], resolved["seed"], resolved["budget"], k)
+            for p in resolved["problems"] for s in resolved["solvers"] for k in range(resolved["seeds"])]
 
 
-def load_sweep(folder: str | Path, warn: bool = True) -> Sweep:
+def load_sweep(folder: str | Path) -> Sweep:
     """Read a results folder without today's registries: which runs belong to it is
     in its manifest, what they found is in the records. Unreadable records are named
     in a warning and left out."""
@@ -217,9 +218,8 @@ def load_sweep(folder: str | Path, warn: bool = True) -> Sweep:
                                                          f"{MANIFEST_FORMAT}); rerun the sweep into a new folder")
     resolved = manifest["resolved"]
     scan = store.scan()
-    if warn:
-        scan.warn()
-    order = {key: i for i, key in enumerate(Sweep(store.folder, manifest, resolved, [], 0, 0, []).keys())}
+    scan.warn()
+    order = {key: i for i, key in enumerate(_keys(resolved))}
     current = sorted((r for r in scan.records if r["key"] in order), key=lambda r: order[r["key"]])
     return Sweep(store.folder, manifest, resolved, current, len(order), len(scan.records) - len(current),
                  scan.unreadable)

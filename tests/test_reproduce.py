@@ -20,7 +20,7 @@ def test_paper_suite_compares_all_solvers_at_equal_budgets_on_both_problems():
     suite = paper_suite()
     assert {s.name for s in suite.solvers} == SOLVERS
     assert [p.label for p in suite.problems] == ["paper-6dof", "paper-6dof-reachable"]
-    assert suite.seeds == 30 and suite.budget == 8000
+    assert suite.seeds == 20 and suite.budget == 8000
     assert {r.budget for r in suite.runs()} == {8000}
     quick = paper_suite(quick=True)
     assert quick.seeds == 3 and quick.budget == 800 and quick.name != suite.name

@@ -7,6 +7,11 @@ increment (order 4 with 2 nodes, order 6 with 3 nodes; Blanes, Casas & Ros,
 Phys. Rep. 470, 2009, eq. 253), computed for all steps at once, and the step
 quaternions are multiplied together by a pairwise (tree) reduction. Unit norm
 is preserved by construction.
+
+``frame`` says how the rate is read: "base" (the model's, physical) integrates
+dq/dt = 1/2 q (0, w), each step applied on the right; "inertial" (a reading of
+the paper, the problem file's ``omega_frame``) integrates dq/dt = 1/2 (0, w) q,
+each step applied on the left.
 """
 
 from __future__ import annotations
@@ -20,6 +25,17 @@ SCHEMES = {
     "magnus6": np.array([0.5 - np.sqrt(15.0) / 10.0, 0.5, 0.5 + np.sqrt(15.0) / 10.0]),
 }
 ORDER = {"magnus4": 4, "magnus6": 6}
+FRAMES = ("base", "inertial")
+
+
+def _check_frame(frame: str) -> None:
+    if frame not in FRAMES:
+        raise ValueError(f"unknown rate frame {frame!r}; known: {list(FRAMES)}")
+
+
+def apply_step(q, dq, frame: str = "base"):
+    """q after a step of rotation quaternion dq: q dq ("base") or dq q ("inertial"); tuples."""
+    return qmul(q, dq) if frame == "base" else qmul(dq, q)
 
 
 def nodes(scheme: str, steps: int) -> np.ndarray:
@@ -37,14 +53,17 @@ def _lin(*terms):
     return tuple(sum(c * v[k] for c, v in terms) for k in range(3))
 
 
-def magnus_rotation(scheme: str, h, w):
-    """Rotation vector (base frame) of one step from the node rates ``w``.
+def magnus_rotation(scheme: str, h, w, frame: str = "base"):
+    """Rotation vector of one step from the node rates ``w``.
 
-    ``w`` is a list of m 3-tuples (one per node); backend-generic. The step
-    rotates the base by exp(theta) applied on the right: q <- q exp(theta).
+    ``w`` is a list of m 3-tuples (one per node); backend-generic. With
+    ``frame="base"`` the step rotates the base by exp(theta) applied on the right,
+    q <- q exp(theta); with ``frame="inertial"`` on the left, q <- exp(theta) q.
     """
-    # Magnus for X = R^T, X' = a X with a = -w^; so(3) brackets are cross products.
-    a = [tuple(-x for x in wi) for wi in w]
+    _check_frame(frame)
+    # base: Magnus for X = R^T, X' = a X with a = -w^; inertial: for R, R' = a R with
+    # a = w^. so(3) brackets are cross products.
+    a = [tuple(-x for x in wi) for wi in w] if frame == "base" else [tuple(wi) for wi in w]
     if scheme == "magnus4":
         om = _lin((0.5 * h, a[0]), (0.5 * h, a[1]))
         corr = _cross(a[1], a[0])
@@ -59,22 +78,27 @@ def magnus_rotation(scheme: str, h, w):
                   (1.0 / 240.0, _cross(_lin((-20.0, a1), (-1.0, a3), (1.0, c1)), _lin((1.0, a2), (1.0, c2)))))
     else:
         raise ValueError(f"unknown integration scheme {scheme!r}; known: {sorted(SCHEMES)}")
+    if frame == "inertial":
+        return om  # R(t+h) = exp(Omega) R(t)
     return tuple(-x for x in om)  # R(t+h) = R(t) exp(-Omega)
 
 
-def integrate(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 0.0, 0.0, 0.0)) -> np.ndarray:
+def integrate(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 0.0, 0.0, 0.0), frame: str = "base") -> np.ndarray:
     """Final base quaternions from rates at the nodes of :func:`nodes`.
 
-    ``omega`` has shape (3, pop, steps * m) (base frame, rad/s); returns (pop, 4).
+    ``omega`` has shape (3, pop, steps * m) (rad/s); returns (pop, 4).
     """
     m = len(SCHEMES[scheme])
     pop, total = omega.shape[1], omega.shape[2]
     steps = total // m
     w = omega.reshape(3, pop, steps, m)
-    theta = magnus_rotation(scheme, tf / steps, [tuple(w[k, :, :, j] for k in range(3)) for j in range(m)])
+    theta = magnus_rotation(scheme, tf / steps, [tuple(w[k, :, :, j] for k in range(3)) for j in range(m)], frame)
     dq = np.stack(qexp(theta, np), axis=0)  # (4, pop, steps)
-    dq = product_tree(dq)
     q0 = np.asarray(q0, dtype=float)
+    if frame == "inertial":  # q_N = dq_N ... dq_1 q0
+        dq = product_tree(dq[..., ::-1])
+        return np.stack(qmul(tuple(dq), tuple(q0)), axis=-1)
+    dq = product_tree(dq)
     return np.stack(qmul(tuple(q0), tuple(dq)), axis=-1)
 
 
@@ -93,24 +117,25 @@ def richardson_factor(scheme: str) -> float:
     return 2.0 ** ORDER[scheme] - 1.0
 
 
-def integrate_with_estimate(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 0.0, 0.0, 0.0)):
+def integrate_with_estimate(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 0.0, 0.0, 0.0),
+                            frame: str = "base"):
     """:func:`integrate` plus an error estimate per individual (rad): the same node
     rates also drive steps of twice the length (pairs of steps; an odd last step
     is shared), and the two final attitudes are compared (Richardson)."""
     m = len(SCHEMES[scheme])
     pop, total = omega.shape[1], omega.shape[2]
     steps = total // m
-    fine = integrate(scheme, tf, omega, q0)
+    fine = integrate(scheme, tf, omega, q0, frame)
     pairs = steps // 2
     w = omega[:, :, :2 * m * pairs].reshape(3, pop, pairs, 2 * m)
     virtual = np.einsum("ij,kpsj->kpsi", coarse_weights(scheme), w).reshape(3, pop, pairs * m)
     if steps % 2:
         h = tf / steps
-        theta = magnus_rotation(scheme, h, [tuple(omega[k, :, -m + j] for k in range(3)) for j in range(m)])
-        coarse = integrate(scheme, 2 * h * pairs, virtual, q0)
-        coarse = np.stack(qmul(tuple(coarse.T), qexp(theta, np)), axis=-1)
+        theta = magnus_rotation(scheme, h, [tuple(omega[k, :, -m + j] for k in range(3)) for j in range(m)], frame)
+        coarse = integrate(scheme, 2 * h * pairs, virtual, q0, frame)
+        coarse = np.stack(apply_step(tuple(coarse.T), qexp(theta, np), frame), axis=-1)
     else:
-        coarse = integrate(scheme, tf, virtual, q0)
+        coarse = integrate(scheme, tf, virtual, q0, frame)
     return fine, angle_between(fine, coarse) / richardson_factor(scheme)
 
 
@@ -126,17 +151,17 @@ def product_tree(dq: np.ndarray) -> np.ndarray:
     return dq[..., 0]
 
 
-def cumulative(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 0.0, 0.0, 0.0)) -> np.ndarray:
+def cumulative(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 0.0, 0.0, 0.0), frame: str = "base") -> np.ndarray:
     """Base quaternion at every step boundary: omega (3, steps*m) -> (steps+1, 4)."""
     m = len(SCHEMES[scheme])
     steps = omega.shape[-1] // m
     w = omega.reshape(3, steps, m)
-    theta = magnus_rotation(scheme, tf / steps, [tuple(w[k, :, j] for k in range(3)) for j in range(m)])
+    theta = magnus_rotation(scheme, tf / steps, [tuple(w[k, :, j] for k in range(3)) for j in range(m)], frame)
     dq = np.stack(qexp(theta, np), axis=-1)
     out = np.empty((steps + 1, 4))
     q = np.asarray(q0, dtype=float)
     out[0] = q
     for k in range(steps):
-        q = np.array(qmul(tuple(q), tuple(dq[k])))
+        q = np.array(apply_step(tuple(q), tuple(dq[k]), frame))
         out[k + 1] = q
     return out

@@ -137,18 +137,19 @@ def _cos_small(x):
 _TRIG_CALL = re.compile(r"^(\w+) = math\.(sin|cos)\((\w+)\)$")
 
 
-def step_function(scheme: str, h: float | None = None) -> ca.Function:
+def step_function(scheme: str, h: float | None = None, frame: str = "base") -> ca.Function:
     """SX function (q[4], omega at the m nodes of one step [3m]) -> q after the
     step of length h; with ``h=None`` the length is a third input (so that one
-    compiled kernel serves every step count)."""
-    from .attitude import SCHEMES, magnus_rotation
-    from .quaternion import qexp, qmul
+    compiled kernel serves every step count). ``frame``: how the rate is read
+    (:mod:`sbms_bench.attitude`)."""
+    from .attitude import SCHEMES, apply_step, magnus_rotation
+    from .quaternion import qexp
 
     m = len(SCHEMES[scheme])
     q, w = ca.SX.sym("q", 4), ca.SX.sym("w", 3 * m)
     length = ca.SX.sym("h") if h is None else h
-    theta = magnus_rotation(scheme, length, [tuple(w[3 * j + k] for k in range(3)) for j in range(m)])
-    qn = qmul(tuple(q[k] for k in range(4)), qexp(theta, ca))
+    theta = magnus_rotation(scheme, length, [tuple(w[3 * j + k] for k in range(3)) for j in range(m)], frame)
+    qn = apply_step(tuple(q[k] for k in range(4)), qexp(theta, ca), frame)
     return ca.Function("step", [q, w] + ([length] if h is None else []), [ca.vertcat(*qn)])
 
 
@@ -196,8 +197,14 @@ DQC = ["dcw", "dcx", "dcy", "dcz"]  # its increment over one double step
 IDENTITY = ("1.0", "0.0", "0.0", "0.0")
 
 
-def _product(q: list[str], d: list[str]) -> list[str]:
-    """q <- q d (Hamilton product), one statement."""
+def _product(q: list[str], d: list[str], frame: str = "base") -> list[str]:
+    """q <- q d (Hamilton product), one statement; q <- d q for ``frame="inertial"``."""
+    if frame == "inertial":
+        return [f"{q[0]}, {q[1]}, {q[2]}, {q[3]} = "
+                f"{d[0]} * {q[0]} - {d[1]} * {q[1]} - {d[2]} * {q[2]} - {d[3]} * {q[3]}, "
+                f"{d[0]} * {q[1]} + {d[1]} * {q[0]} + {d[2]} * {q[3]} - {d[3]} * {q[2]}, "
+                f"{d[0]} * {q[2]} - {d[1]} * {q[3]} + {d[2]} * {q[0]} + {d[3]} * {q[1]}, "
+                f"{d[0]} * {q[3]} + {d[1]} * {q[2]} - {d[2]} * {q[1]} + {d[3]} * {q[0]}"]
     return [f"{q[0]}, {q[1]}, {q[2]}, {q[3]} = "
             f"{q[0]} * {d[0]} - {q[1]} * {d[1]} - {q[2]} * {d[2]} - {q[3]} * {d[3]}, "
             f"{q[0]} * {d[1]} + {q[1]} * {d[0]} + {q[2]} * {d[3]} - {q[3]} * {d[2]}, "
@@ -208,13 +215,13 @@ def _product(q: list[str], d: list[str]) -> list[str]:
 class _Parts:
     """The traced pieces of the fused kernels, as scalar statement generators."""
 
-    def __init__(self, robot: Robot, traj: SinePolynomial, scheme: str):
+    def __init__(self, robot: Robot, traj: SinePolynomial, scheme: str, frame: str = "base"):
         from .attitude import SCHEMES, coarse_weights
 
-        self.n, self.m = robot.n, len(SCHEMES[scheme])
+        self.n, self.m, self.frame = robot.n, len(SCHEMES[scheme]), frame
         self.coef_fn, self.phase_fn = coefficient_function(traj), phase_function(traj)
         self.rate_fn = rate_from_trig_function(robot, traj)
-        self.step_fn = step_function(scheme)  # the step length is computed in the kernel
+        self.step_fn = step_function(scheme, frame=frame)  # the step length is computed in the kernel
         self.tf = float(traj.tf)
         self.weights = coarse_weights(scheme)
         self.amp = [float(a) for a in traj.amplitude]
@@ -295,13 +302,13 @@ class _Parts:
         return lines
 
 
-def fused_source(robot: Robot, traj: SinePolynomial, scheme: str) -> str:
+def fused_source(robot: Robot, traj: SinePolynomial, scheme: str, frame: str = "base") -> str:
     """Numba kernel (B, PSIF, S, q0, out, coarse): the final base quaternion of
     every individual, and that of the error estimate's double steps
     (attitude.integrate_with_estimate), trajectory + base rate + Magnus steps in
     one loop, one individual at a time, libm wherever an increment is too large
     for the Taylor series."""
-    p = _Parts(robot, traj, scheme)
+    p = _Parts(robot, traj, scheme, frame)
     n, m = p.n, p.m
     head = p.head(p.coefs) + [f"{v}{i} = 0.0" for i in range(n) for v in _TRIG_STATE]
     body: list[str] = [f"exact = st % {ANCHOR_EVERY} == 0"]
@@ -318,7 +325,7 @@ def fused_source(robot: Robot, traj: SinePolynomial, scheme: str) -> str:
     qs = ["qw", "qx", "qy", "qz"]
     body += p.step(qs, [f"w{j}_{k}" for j in range(m) for k in range(3)], [f"n{k}" for k in range(4)], track=None)
     body += [f"{qs[k]} = n{k}" for k in range(4)]
-    body += ["if st % 2 == 1:"] + [f"    {x}" for x in p.coarse() + _product(QC, [f"cn{k}" for k in range(4)])]
+    body += ["if st % 2 == 1:"] + [f"    {x}" for x in p.coarse() + _product(QC, [f"cn{k}" for k in range(4)], frame)]
     body += [f"v{j}_{k} = w{j}_{k}" for j in range(m) for k in range(3)]
     lines = ["import math", "from numba import njit", _SINCOS, "",
              "@njit(cache=True, fastmath={\"contract\"})", "def kernel(B, PSIF, S, q0, out, coarse):",
@@ -338,7 +345,7 @@ def fused_source(robot: Robot, traj: SinePolynomial, scheme: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def lane_source(robot: Robot, traj: SinePolynomial, scheme: str) -> str:
+def lane_source(robot: Robot, traj: SinePolynomial, scheme: str, frame: str = "base") -> str:
     """Numba kernel (B, PSIF, S, q0, out, coarse, largest): as :func:`fused_source`,
     but ``LANES`` individuals advance together, step by step, so that LLVM
     vectorises the work across individuals (SIMD). Per step: exact trig at
@@ -356,7 +363,7 @@ def lane_source(robot: Robot, traj: SinePolynomial, scheme: str) -> str:
     24 % faster), so where a row lands (a SIMD lane or the scalar remainder)
     changes its result by rounding only (~1e-15); the same batch gives the same
     bits."""
-    p = _Parts(robot, traj, scheme)
+    p = _Parts(robot, traj, scheme, frame)
     n, m = p.n, p.m
     qs = ["qw", "qx", "qy", "qz"]
     trig = [f"{v}{i}" for i in range(n) for v in _TRIG_STATE]
@@ -388,7 +395,7 @@ def lane_source(robot: Robot, traj: SinePolynomial, scheme: str) -> str:
     estimate = [f"{v} = {z(v)}" for v in prev + rates + ["mc"]] + p.coarse()
     estimate += [f"{z(d)} = cn{k}" for k, d in enumerate(DQC)] + [f"{z(v)} = {w}" for v, w in zip(prev, rates)]
     estimate += [f"{z('mc')} = mc"]
-    product = _product([z(v) for v in QC], [z(v) for v in DQC])
+    product = _product([z(v) for v in QC], [z(v) for v in DQC], frame)
 
     def loop(indent: str, lines: list[str]) -> list[str]:
         return [f"{indent}for l in range(lanes):", f"{indent}    i = blk + l"] + [f"{indent}    {x}" for x in lines]
@@ -429,11 +436,12 @@ class AttitudeKernel:
     for its Taylor series (coarse steps, or the corners of the box) are redone by
     the scalar kernel, compiled on first need."""
 
-    def __init__(self, robot: Robot, traj: SinePolynomial, scheme: str, steps: int):
+    def __init__(self, robot: Robot, traj: SinePolynomial, scheme: str, steps: int, frame: str = "base"):
         from .attitude import nodes, richardson_factor
 
         self.nodes = np.ascontiguousarray(nodes(scheme, steps))
-        self._task = (robot, traj, scheme)  # the kernels take any step count: nodes and h come at run time
+        # the kernels take any step count: nodes and h come at run time
+        self._task = (robot, traj, scheme, frame)
         self._factor = richardson_factor(scheme)
         self._kernel = _load_numba(lane_source(*self._task))
         self._scalar = None

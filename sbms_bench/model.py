@@ -236,6 +236,11 @@ def ee_relative(robot: Robot, phi) -> tuple[np.ndarray, np.ndarray]:
     return d["ee"] - d["com"], d["ee_v"] - d["com_v"]
 
 
+def system_com_base(robot: Robot, phi) -> np.ndarray:
+    """System centre of mass relative to the base CoM, base frame, at one configuration."""
+    return _dense(robot, phi)["com"]
+
+
 def fixed_base_jacobian(robot: Robot, phi) -> np.ndarray:
     """6 x n end-effector Jacobian (linear; angular, base frame) with the base held fixed."""
     d = _dense(robot, phi)
@@ -256,8 +261,11 @@ def generalized_jacobian(robot: Robot, phi, rot_base: np.ndarray | None = None) 
     return np.vstack([r @ lin, r @ (a + d["ee_w"])])
 
 
-def validate_inertia(inertia: np.ndarray) -> str | None:
-    """Why ``inertia`` is not a physical inertia tensor, or None if it is."""
+def validate_inertia(inertia: np.ndarray, triangle: bool = True) -> str | None:
+    """Why ``inertia`` is not a physical inertia tensor, or None if it is.
+
+    ``triangle=False`` skips the triangle inequality of the principal moments and
+    checks only what the momentum map needs (finite, symmetric, positive definite)."""
     inertia = np.asarray(inertia, dtype=float)
     if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
         return "must be a finite 3x3 matrix"
@@ -267,7 +275,7 @@ def validate_inertia(inertia: np.ndarray) -> str | None:
     if ev[0] <= 0:
         return f"is not positive definite (eigenvalues {np.round(ev, 6).tolist()})"
     tol = 1e-12 * ev.sum()
-    if ev[2] > ev[0] + ev[1] + tol:
+    if triangle and ev[2] > ev[0] + ev[1] + tol:
         return (f"violates the triangle inequality: principal moments {np.round(ev, 6).tolist()}, "
                 f"the largest exceeds the sum of the other two")
     return None

@@ -21,7 +21,7 @@ import numpy as np
 from . import attitude, spatial as sp
 from .ik import UnreachableTarget, inverse_kinematics
 from .kernels import AttitudeKernel, RateKernel, RowMap, default_backend, ee_relative_function
-from .model import ee_relative, forward_kinematics
+from .model import ee_relative, forward_kinematics, system_com_base
 from .problem_file import PlanningSpec, ProblemFileError
 from .quaternion import angle_between, distance, matrix, to_matrix
 from .trajectory import SinePolynomial, final_phase, joint_state
@@ -41,7 +41,14 @@ class PlanningProblem:
         n = robot.n
         self.free = spec.kind == "sine-polynomial-free"
         self.ee_initial = matrix(spec.q0) @ ee_relative(robot, spec.phi0)[0]
+        # origin "initial-base-com": ee_target is measured from the base CoM at t = 0, which sits
+        # at -R(q0) p_c(phi_0) from the system CoM (the inertial origin of every computed position)
+        self.origin_offset = np.zeros(3)
         target = spec.ee_target if spec.ee_target is not None else self.ee_initial + spec.ee_displacement
+        if spec.origin == "initial-base-com":
+            self.origin_offset = -(matrix(spec.q0) @ system_com_base(robot, spec.phi0))
+            if spec.ee_target is not None:  # a displacement is relative already
+                target = spec.ee_target + self.origin_offset
         self.ee_target_requested = np.asarray(target, float)
         self.target_projection = 0.0
         if spec.phid is not None:
@@ -54,7 +61,11 @@ class PlanningProblem:
             phid, target, self.target_projection = ik.phid, ik.target, ik.miss
         self.phid = phid
         self.ee_target = np.asarray(target, float)
-        self.traj = SinePolynomial(robot.lower, robot.upper, spec.phi0, phid, spec.tf)
+        branch = spec.asin_branch
+        self.traj = SinePolynomial(robot.lower, robot.upper, spec.phi0, phid, spec.tf,
+                                   initial_branch="other" if branch in ("other", "other-initial") else "principal",
+                                   final_branch="other" if branch in ("other", "other-final") else "principal")
+        self.frame = spec.omega_frame  # how the base rate is integrated (attitude.FRAMES)
         lo = np.tile([spec.b7[0], spec.b6[0]], n)
         hi = np.tile([spec.b7[1], spec.b6[1]], n)
         if self.free:
@@ -80,7 +91,7 @@ class PlanningProblem:
     def _attitude_kernels(self, steps: int) -> AttitudeKernel:
         cache = self.__dict__.setdefault("_kernels_by_steps", {})
         if steps not in cache:
-            cache[steps] = AttitudeKernel(self.robot, self.traj, self.scheme, steps)
+            cache[steps] = AttitudeKernel(self.robot, self.traj, self.scheme, steps, self.frame)
         return cache[steps]
 
     def _integrate(self, b: np.ndarray, psif: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -88,7 +99,7 @@ class PlanningProblem:
         if self.backend == "numba":
             return self._attitude_kernels(steps)(b, psif, self.spec.q0)
         omega = self.kernel(b, psif, self.nodes if steps == self.steps else attitude.nodes(self.scheme, steps))
-        return attitude.integrate_with_estimate(self.scheme, self.spec.tf, omega, self.spec.q0)
+        return attitude.integrate_with_estimate(self.scheme, self.spec.tf, omega, self.spec.q0, self.frame)
 
     def _final_quaternions(self, b: np.ndarray, psif: np.ndarray):
         """(q, error estimate, steps used) per row: rows whose estimated error
@@ -197,7 +208,7 @@ class PlanningProblem:
         per = max(1, -(-needed // (samples - 1)))
         steps = per * (samples - 1)
         omega = self.kernel(b, psif, attitude.nodes(self.scheme, steps))[:, 0, :]
-        q = attitude.cumulative(self.scheme, self.spec.tf, omega, self.spec.q0)[::per]
+        q = attitude.cumulative(self.scheme, self.spec.tf, omega, self.spec.q0, self.frame)[::per]
         s = np.linspace(0.0, 1.0, samples)
         phi, dphi, _ = joint_state(self.traj, list(b[0]), list(psif[0]), s, np)
         phi, dphi = np.array(phi).T, np.array(dphi).T
@@ -234,22 +245,27 @@ class PlanningProblem:
             "ee_target_requested": self.ee_target_requested.tolist(),
             "target_projection_m": self.target_projection, "scheme": self.scheme, "steps": self.steps,
             "integration_tolerance": self.spec.tolerance, "max_steps": self.spec.max_steps, "digest": self.digest,
+            # only for a non-default reading, so that the project's reading reports what it always did
+            **({"reading": self.spec.reading, "origin_offset": self.origin_offset.tolist()}
+               if self.spec.reading else {}),
         }
 
     @cached_property
     def digest(self) -> str:
         """Digest of everything that changes a value this problem computes: the
         robot, the resolved task (phi_d and the target bits included), bounds,
-        objective weights, success tolerances, integration settings, back end and
-        EVALUATION_VERSION. Part of every run's identity: a changed problem never
-        reuses stored runs."""
+        objective weights, success tolerances, integration settings, back end,
+        EVALUATION_VERSION and any non-default reading (``spec.reading``: added
+        only when there is one, so the project's reading keeps its digest). Part
+        of every run's identity: a changed problem never reuses stored runs."""
         from dataclasses import asdict
 
         from .suite import stable_hash
 
         spec, robot = self.spec, asdict(self.robot)
         robot.pop("meta")
-        return stable_hash({
+        reading = {"reading": spec.reading} if spec.reading else {}
+        return stable_hash({**reading,
             "version": EVALUATION_VERSION, "kind": spec.kind, "robot": robot, "tf": spec.tf, "phi0": spec.phi0,
             "q0": spec.q0, "qd": spec.qd, "phid": self.phid, "ee_target": self.ee_target, "lower": self.lower,
             "upper": self.upper, "K_Q": spec.K_Q, "K_phi": spec.K_phi, "K_pe": spec.K_pe,

@@ -9,7 +9,7 @@ from __future__ import annotations
 import difflib
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -43,13 +43,15 @@ FIELDS = {
     # problem files (problems/*.toml)
     "problem": ("name", "description", "kind", "robot", "task", "objective", "bounds", "success", "integration"),
     "task": ("tf", "phi0_deg", "phi0", "q0", "qd", "ee_target", "ee_displacement", "unreachable_target",
-             "phid_deg", "phid", "paper_ee_initial", "paper_ee_target"),
+             "phid_deg", "phid", "paper_ee_initial", "paper_ee_target",
+             # readings of an underspecified paper (READINGS below; docs/conventions.md)
+             "quaternion_convention", "qd_order", "omega_frame", "origin", "asin_branch", "joint_limits_deg"),
     "objective": ("K_Q", "K_phi", "K_pe"),
     "bounds": ("b7", "b6"),
     "success": ("ee_tolerance", "attitude_tolerance_deg"),
     "integration": ("scheme", "steps", "tolerance", "max_steps"),
     # robot files (problems/robots/*.toml)
-    "robot": ("name", "description", "base", "links", "end_effector"),
+    "robot": ("name", "description", "inertia_check", "base", "links", "end_effector"),
     "base": ("mass", "inertia", "mount"),
     "dh": ("theta_deg", "theta", "d", "a", "alpha_deg", "alpha"),  # [base.mount] and [links.dh]
     "links": ("name", "parent", "dh", "mass", "com", "inertia", "limits_deg", "limits"),
@@ -141,9 +143,16 @@ def _interval(fields: _Fields, key: str, lo_hi: np.ndarray) -> tuple[float, floa
     return lo, hi
 
 
-def _inertia(fields: _Fields, key: str) -> tuple:
+# inertia_check of a robot file: "physical" (default) requires a physical tensor
+# (symmetric, positive definite, triangle inequality); "positive-definite" only
+# what the momentum map needs (symmetric, positive definite), for reproducing a
+# paper whose printed tensors are unphysical (robots/chen-zhou-2017-printed-inertia.toml).
+INERTIA_CHECKS = ("physical", "positive-definite")
+
+
+def _inertia(fields: _Fields, key: str, check: str = "physical") -> tuple:
     arr = fields.array(key, (3, 3))
-    why = validate_inertia(arr)
+    why = validate_inertia(arr, triangle=check == "physical")
     if why:
         fields.fail(key, f"inertia tensor {why}")
     arr = 0.5 * (arr + arr.T)
@@ -163,9 +172,12 @@ def load_robot(path: str | Path) -> Robot:
 
 def robot_from_dict(data: dict, source: str | Path) -> Robot:
     top = _Fields(source, data, known=FIELDS["robot"])
+    check = top.text("inertia_check", "physical")
+    if check not in INERTIA_CHECKS:
+        top.fail("inertia_check", f"must be one of {list(INERTIA_CHECKS)}, not {check!r}")
     base = top.sub("base", FIELDS["base"])
     base_mass = base.number("mass", positive=True)
-    base_inertia = _inertia(base, "inertia")
+    base_inertia = _inertia(base, "inertia", check)
     mount = _dh(base, "mount") if base.has("mount") else (0.0, 0.0, 0.0, 0.0)
     raw_links = data.get("links")
     if not isinstance(raw_links, list) or not raw_links:
@@ -193,7 +205,7 @@ def robot_from_dict(data: dict, source: str | Path) -> Robot:
             lo, hi = _interval(lf, "limits", lf.array("limits", (2,), default=[-math.pi, math.pi]))
         links.append(Link(name, parent, theta, d, a, alpha, lf.number("mass", positive=True),
                           tuple(float(v) for v in lf.array("com", (3,), default=[0.0, 0.0, 0.0])),
-                          _inertia(lf, "inertia"), lo, hi))
+                          _inertia(lf, "inertia", check), lo, hi))
         names.append(name)
     ee = top.sub("end_effector", FIELDS["end_effector"], required=False)
     ee_name = ee.text("link", names[-1])
@@ -202,7 +214,7 @@ def robot_from_dict(data: dict, source: str | Path) -> Robot:
     offset = tuple(float(v) for v in ee.array("offset", (3,), default=[0.0, 0.0, 0.0]))
     return Robot(top.text("name", Path(str(source)).stem), base_mass, base_inertia, mount, tuple(links),
                  names.index(ee_name), offset,
-                 {"description": data.get("description", ""), "source": str(source)})
+                 {"description": data.get("description", ""), "source": str(source), "inertia_check": check})
 
 
 KINDS = ("sine-polynomial", "sine-polynomial-free")
@@ -237,6 +249,49 @@ class PlanningSpec:
     tolerance: float = 1e-7  # estimated final-attitude error (rad) above which the steps are doubled
     max_steps: int = 7680
     paper: dict = field(default_factory=dict)
+    # readings (READINGS); q0 and qd above are already converted to the internal
+    # convention (active, scalar first), robot.links carry any joint_limits override
+    quaternion_convention: str = "active"
+    qd_order: str = "scalar-first"
+    omega_frame: str = "base"
+    origin: str = "system-com"
+    asin_branch: str = "principal"
+    joint_limits: tuple[float, float] | None = None  # rad, the same for every joint; None: the robot's
+
+    @property
+    def reading(self) -> dict:
+        """The readings that differ from their defaults (empty for the project's reading)."""
+        out = {key: getattr(self, key) for key, values in READINGS.items() if getattr(self, key) != values[0]}
+        if self.joint_limits is not None:
+            out["joint_limits"] = tuple(self.joint_limits)
+        return out
+
+
+# Readings of an underspecified paper: [task] fields and get_problem options. The
+# first value is the default, the reading this project takes (docs/paper-reconstruction.md).
+#   quaternion_convention  "active": q rotates base-frame vectors into the inertial frame;
+#                          "passive": the file's q0 and qd are those of the inverse rotation
+#                          (inertial -> base), so they are conjugated on load.
+#   qd_order               "scalar-first": qd = (w, x, y, z); "scalar-last": the file's qd is
+#                          (x, y, z, w). q0 is always read scalar first.
+#   omega_frame            "base": omega = -I_s^-1 I_m dphi (base frame), dq/dt = 1/2 q (0, omega);
+#                          "inertial": the same omega integrated as if it were inertial,
+#                          dq/dt = 1/2 (0, omega) q (not physical: how a simulation may have
+#                          mixed up the frames).
+#   origin                 the point ee_target is measured from: "system-com" (the inertial
+#                          origin, fixed) or "initial-base-com" (the base CoM at t = 0).
+#   asin_branch            the solution of sin(psi) = (phi - c) / a at each end of eq. 11:
+#                          "principal" asin at both ends; "other-final" pi - asin at t_f;
+#                          "other-initial" pi - asin at t = 0; "other" pi - asin at both.
+#   joint_limits_deg       (no default) a number L for [-L, L] or a pair [lo, hi], in degrees,
+#                          replacing every joint's limits (the a_i, c_i of eq. 11).
+READINGS = {
+    "quaternion_convention": ("active", "passive"),
+    "qd_order": ("scalar-first", "scalar-last"),
+    "omega_frame": ("base", "inertial"),
+    "origin": ("system-com", "initial-base-com"),
+    "asin_branch": ("principal", "other-final", "other-initial", "other"),
+}
 
 
 # option name -> (table, key) in the problem file
@@ -246,8 +301,23 @@ OPTIONS = {
     "attitude_tolerance_deg": ("success", "attitude_tolerance_deg"), "scheme": ("integration", "scheme"),
     "steps": ("integration", "steps"), "tolerance": ("integration", "tolerance"),
     "max_steps": ("integration", "max_steps"), "b7": ("bounds", "b7"), "b6": ("bounds", "b6"),
-    "phi0_deg": ("task", "phi0_deg"), "qd": ("task", "qd"), "robot": (None, "robot"),
+    "phi0_deg": ("task", "phi0_deg"), "q0": ("task", "q0"), "qd": ("task", "qd"), "robot": (None, "robot"),
+    **{key: ("task", key) for key in READINGS}, "joint_limits_deg": ("task", "joint_limits_deg"),
 }
+
+
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def _joint_limits(fields: _Fields, key: str) -> tuple[float, float]:
+    """joint_limits_deg: L (for [-L, L]) or [lo, hi], degrees -> (lo, hi) in radians."""
+    value = fields.table[key]
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        limit = fields.number(key, positive=True)
+        return -math.radians(limit), math.radians(limit)
+    if not isinstance(value, list | tuple):
+        fields.fail(key, f"must be a number L (limits [-L, L]) or a pair [lo, hi] in degrees, got {value!r}")
+    return _interval(fields, key, np.radians(fields.array(key, (2,))))
 
 
 def _unit_quaternion(fields: _Fields, key: str, default=None) -> np.ndarray:
@@ -280,6 +350,16 @@ def load_planning(path: str | Path, **options) -> PlanningSpec:
     n = robot.n
 
     task = top.sub("task", FIELDS["task"])
+    reading = {}
+    for key, values in READINGS.items():
+        reading[key] = task.text(key, values[0])
+        if reading[key] not in values:
+            task.fail(key, f"must be one of {list(values)}, not {reading[key]!r}")
+    joint_limits = None
+    if task.has("joint_limits_deg"):
+        joint_limits = _joint_limits(task, "joint_limits_deg")
+        robot = replace(robot, links=tuple(replace(link, lower=joint_limits[0], upper=joint_limits[1])
+                                           for link in robot.links))
     tf = task.number("tf", positive=True)
     if task.has("phi0_deg"):
         phi0 = np.radians(task.array("phi0_deg", (n,)))
@@ -287,12 +367,17 @@ def load_planning(path: str | Path, **options) -> PlanningSpec:
     else:
         phi0 = task.array("phi0", (n,), default=np.zeros(n))
         phi0_key = "phi0"
-    outside = np.flatnonzero((phi0 <= robot.lower) | (phi0 >= robot.upper))
+    # phi_0 may sit on a limit, as phi_d may: the sine of eq. 11 reaches it (psi_0 = +-pi/2)
+    outside = np.flatnonzero((phi0 < robot.lower) | (phi0 > robot.upper))
     if outside.size:
-        task.fail(phi0_key, f"joint {outside[0] + 1} starts at {phi0[outside[0]]:.6g} rad, not strictly "
-                            f"inside its limits [{robot.lower[outside[0]]:.6g}, {robot.upper[outside[0]]:.6g}]")
+        task.fail(phi0_key, f"joint {outside[0] + 1} starts at {phi0[outside[0]]:.6g} rad, outside "
+                            f"its limits [{robot.lower[outside[0]]:.6g}, {robot.upper[outside[0]]:.6g}]")
     q0 = _unit_quaternion(task, "q0", default=[1.0, 0.0, 0.0, 0.0])
     qd = _unit_quaternion(task, "qd")
+    if reading["qd_order"] == "scalar-last":
+        qd = qd[[3, 0, 1, 2]]
+    if reading["quaternion_convention"] == "passive":
+        q0, qd = q0 * _CONJ, qd * _CONJ
     ee_target = task.array("ee_target", (3,)) if task.has("ee_target") else None
     ee_disp = task.array("ee_displacement", (3,)) if task.has("ee_displacement") else None
     if (ee_target is None) == (ee_disp is None):
@@ -336,4 +421,5 @@ def load_planning(path: str | Path, **options) -> PlanningSpec:
         b7=_interval(bounds, "b7", bounds.array("b7", (2,))), b6=_interval(bounds, "b6", bounds.array("b6", (2,))),
         ee_tolerance=success.number("ee_tolerance", 0.05, positive=True),
         attitude_tolerance_deg=success.number("attitude_tolerance_deg", 5.0, positive=True),
-        scheme=scheme, steps=int(steps), tolerance=float(tolerance), max_steps=int(max_steps), paper=paper)
+        scheme=scheme, steps=int(steps), tolerance=float(tolerance), max_steps=int(max_steps), paper=paper,
+        joint_limits=joint_limits, **reading)

@@ -76,7 +76,12 @@ def simulate(problem, x, t_eval=None, rtol: float = 1e-12, atol: float = 1e-14):
     """Integrate base attitude and position with the full momentum balance.
 
     Returns the ``solve_ivp`` result; ``y`` rows are (qw, qx, qy, qz, x0, y0, z0).
+    This is the physical model: a problem read with ``omega_frame = "inertial"``
+    (not physical) is refused; :func:`final_attitude` checks that reading.
     """
+    if problem.frame != "base":
+        raise ValueError(f"reference.simulate integrates the physical momentum balance; the reading "
+                         f"omega_frame = {problem.frame!r} is not physical (use reference.final_attitude)")
     X = problem.check(x)
     b, psif, _ = problem.split(X)
     b, psif = list(b[0]), list(psif[0])
@@ -97,15 +102,19 @@ def simulate(problem, x, t_eval=None, rtol: float = 1e-12, atol: float = 1e-14):
 
 
 def final_attitude(problem, x, rtol: float = 1e-12, atol: float = 1e-14) -> np.ndarray:
-    """Base quaternion at t_f from DOP853 on dq/dt = 1/2 q w, with w from CasADi's
-    own evaluation of the rate expression (not the compiled kernel)."""
+    """Base quaternion at t_f from DOP853 on dq/dt = 1/2 q w (or 1/2 w q for the
+    reading ``omega_frame = "inertial"``), with w from CasADi's own evaluation of
+    the rate expression (not the compiled kernel)."""
     X = problem.check(x)
     b, psif, _ = problem.split(X)
     fn = problem.kernel.function
     tf = problem.spec.tf
+    inertial = problem.frame == "inertial"
 
     def rhs(t, q):
         w = np.asarray(fn(b[0], psif[0], t / tf)).ravel()
+        if inertial:
+            return 0.5 * np.array(qmul((0.0, *w), tuple(q)))
         return 0.5 * np.array(qmul(tuple(q), (0.0, *w)))
 
     sol = solve_ivp(rhs, (0.0, tf), problem.spec.q0, method="DOP853", rtol=rtol, atol=atol)

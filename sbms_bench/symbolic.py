@@ -36,7 +36,7 @@ def objective_function(problem) -> ca.Function:
     m = len(SCHEMES[problem.scheme])
     # one column per step: the 3m node rates of that step, as step_function takes them
     rates = ca.reshape(omega, 3 * m, problem.steps)
-    step = step_function(problem.scheme, spec.tf / problem.steps)
+    step = step_function(problem.scheme, spec.tf / problem.steps, problem.frame)
     qs = step.mapaccum(problem.steps)(ca.DM(spec.q0), rates)
     qv = qs[:, -1]
     q = tuple(qv[i] for i in range(4))

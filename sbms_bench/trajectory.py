@@ -8,6 +8,11 @@ acceleration at both ends fix b_i0..b_i5 given the free pair (b_i7, b_i6):
 ``b_i0 = asin((phi_0 - c)/a)`` (principal branch), ``b_i1 = b_i2 = 0``, and
 ``b_i3..b_i5`` solve a 3x3 linear system. Since |sin| <= 1 the joint can never
 leave [phi_min, phi_max]. Functions are backend-generic (numpy or CasADi).
+
+sin(psi) = x has a second solution, pi - asin(x): ``initial_branch`` and
+``final_branch`` ("principal" or "other") choose it at t = 0 and at t_f (the
+problem file's ``asin_branch``). With "other" at both ends and phi_0 = c the path
+is that of the principal branches with -b (sin(pi - psi) = sin(psi)).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ _INV345 = np.linalg.inv(_M345)
 _G = _INV345[:, 0]
 _H6 = -_INV345 @ _M67[:, 0]
 _H7 = -_INV345 @ _M67[:, 1]
+BRANCHES = ("principal", "other")
 
 
 @dataclass(frozen=True)
@@ -36,6 +42,13 @@ class SinePolynomial:
     phi0: np.ndarray  # initial joint angles, rad
     phid: np.ndarray  # final joint angles, rad
     tf: float  # planning time, s
+    initial_branch: str = "principal"  # psi(0) = asin(...) or, "other", pi - asin(...)
+    final_branch: str = "principal"  # the same at t_f
+
+    def __post_init__(self):
+        for name in ("initial_branch", "final_branch"):
+            if getattr(self, name) not in BRANCHES:
+                raise ValueError(f"{name} must be one of {list(BRANCHES)}, not {getattr(self, name)!r}")
 
     @cached_property
     def amplitude(self) -> np.ndarray:
@@ -47,11 +60,13 @@ class SinePolynomial:
 
     @cached_property
     def psi0(self) -> np.ndarray:
-        return np.arcsin(np.clip((self.phi0 - self.centre) / self.amplitude, -1.0, 1.0))
+        psi = np.arcsin(np.clip((self.phi0 - self.centre) / self.amplitude, -1.0, 1.0))
+        return np.pi - psi if self.initial_branch == "other" else psi
 
     @cached_property
     def psif(self) -> np.ndarray:
-        return np.arcsin(np.clip((self.phid - self.centre) / self.amplitude, -1.0, 1.0))
+        psi = np.arcsin(np.clip((self.phid - self.centre) / self.amplitude, -1.0, 1.0))
+        return np.pi - psi if self.final_branch == "other" else psi
 
     def coefficients(self, b: np.ndarray, psif: np.ndarray | None = None) -> np.ndarray:
         """All eight coefficients b_i0..b_i7 (native units) for decision vectors
@@ -104,10 +119,11 @@ def phase(traj: SinePolynomial, b7, b6, i: int, psif, s):
 
 
 def final_phase(traj: SinePolynomial, phif, ops):
-    """psi(t_f) reaching the joint angles ``phif`` (principal asin branch)."""
-    return [ops.arcsin((phif[i] - float(traj.centre[i])) / float(traj.amplitude[i]))
-            if ops is np else ops.asin((phif[i] - float(traj.centre[i])) / float(traj.amplitude[i]))
-            for i in range(len(traj.phi0))]
+    """psi(t_f) reaching the joint angles ``phif`` (asin on the trajectory's final branch)."""
+    psi = [ops.arcsin((phif[i] - float(traj.centre[i])) / float(traj.amplitude[i]))
+           if ops is np else ops.asin((phif[i] - float(traj.centre[i])) / float(traj.amplitude[i]))
+           for i in range(len(traj.phi0))]
+    return [np.pi - p for p in psi] if traj.final_branch == "other" else psi
 
 
 def joint_state(traj: SinePolynomial, b, psif, s, ops):

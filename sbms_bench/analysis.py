@@ -30,6 +30,7 @@ import pandas as pd
 from scipy import stats
 
 from . import records as rec
+from .plans import FIELDS as PLAN_FIELDS
 
 DEFAULT_TARGETS = tuple(10.0 ** k for k in range(2, -9, -1))
 
@@ -54,6 +55,7 @@ def runs_table(records: list[dict]) -> pd.DataFrame:
             "attitude_error_deg": final.get("attitude_error_deg", np.nan), "ee_error": final.get("ee_error", np.nan),
             "success": bool(final.get("success", False)) if final or not rec.ok(r) else np.nan,
             "evaluations_to_convergence": n_conv, "converged": converged,
+            **{k: (final.get("plan") or {}).get(k, np.nan) for k in PLAN_FIELDS},
         })
     return pd.DataFrame(rows)
 
@@ -121,6 +123,7 @@ def summary_table(records: list[dict], targets=None) -> pd.DataFrame:
             "still_improving": int((~ok["converged"].astype(bool)).sum()),
             "median_evaluations_to_convergence": _median(ok.loc[ok["converged"].astype(bool),
                                                                 "evaluations_to_convergence"]),
+            **{f"median_{k}": float(np.nanmedian(ok[k])) if ok[k].notna().any() else np.nan for k in PLAN_FIELDS},
             "median_nfev": _median(ok["nfev"]),
             "median_wall_time_s": _median(ok["wall_time"]),
         }

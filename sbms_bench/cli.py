@@ -177,6 +177,7 @@ def cmd_evaluate(args) -> int:
         "success": bool(r["success"][0]),
         "integration_error_estimate_rad": float(r["integration_error_estimate"][0]),
         "steps": int(r["steps"][0]),
+        "plan": problem.plan_metrics(x) if hasattr(problem, "plan_metrics") else None,
     }
     if args.json:
         print(json.dumps(out, indent=2))
@@ -190,7 +191,16 @@ def cmd_evaluate(args) -> int:
         print(f"success:             {out['success']}")
         print(f"integration:         {out['steps']} steps, estimated error "
               f"{out['integration_error_estimate_rad']:.2g} rad")
+        if out["plan"]:
+            print(_plan_text(out["plan"]))
     return 0
+
+
+def _plan_text(m: dict) -> str:
+    return (f"plan:                peak joint speed {m['peak_joint_speed']:.4g} rad/s, peak joint acceleration "
+            f"{m['peak_joint_acceleration']:.4g} rad/s^2, joint travel {m['joint_travel']:.4g} rad,\n"
+            f"                     peak base rate {m['peak_base_rate']:.4g} rad/s, peak attitude deviation "
+            f"{m['peak_attitude_deviation_deg']:.4g} deg")
 
 
 def cmd_simulate(args) -> int:
@@ -201,6 +211,7 @@ def cmd_simulate(args) -> int:
     frame = problem.simulate(x, samples=args.samples)
     frame.to_csv(args.out, index=False, float_format="%.17g")
     print(f"wrote {len(frame)} rows to {args.out}")
+    print(_plan_text(frame.attrs["plan"]) + f" (from these {len(frame)} samples)")
     return 0
 
 

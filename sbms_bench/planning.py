@@ -22,6 +22,7 @@ from . import attitude, spatial as sp
 from .ik import UnreachableTarget, inverse_kinematics
 from .kernels import AttitudeKernel, RateKernel, RowMap, default_backend, ee_relative_function
 from .model import ee_relative, forward_kinematics, system_com_base
+from . import plans
 from .problem_file import PlanningSpec, ProblemFileError
 from .quaternion import angle_between, distance, matrix, to_matrix
 from .trajectory import SinePolynomial, final_phase, joint_state
@@ -154,14 +155,24 @@ class PlanningProblem:
         """Objective for a batch of decision vectors (pop, dim) -> (pop,)."""
         return self.evaluate_full(X)["objective"]
 
-    def evaluate_full(self, X) -> dict[str, np.ndarray]:
-        """Objective plus the final state: quaternion, end effector, errors, success."""
+    def evaluate_full(self, X, plan: bool = False) -> dict[str, np.ndarray]:
+        """Objective plus the final state: quaternion, end effector, errors, success.
+        With ``plan=True`` also what each plan asks of the hardware (``plans.FIELDS``:
+        peak joint speed and acceleration, joint travel, peak base rate, peak
+        attitude deviation; one simulation per row, so not for the hot path)."""
         X = self.check(X)
         b, psif, phif = self.split(X)
         q, estimate, steps = self._final_quaternions(b, psif)
         result = self.score(q, b, psif, phif)
         result.update(integration_error_estimate=estimate, steps=steps)
+        if plan:
+            rows = [self.plan_metrics(x) for x in X]
+            result.update({k: np.array([r[k] for r in rows]) for k in plans.FIELDS})
         return result
+
+    def plan_metrics(self, x) -> dict:
+        """What one plan asks of the hardware (see :mod:`sbms_bench.plans`)."""
+        return self.simulate(x, samples=plans.SAMPLES).attrs["plan"]
 
     def score(self, q, b, psif, phif) -> dict[str, np.ndarray]:
         spec = self.spec
@@ -193,7 +204,8 @@ class PlanningProblem:
 
     # -- trajectories -------------------------------------------------------
     def simulate(self, x, samples: int = 501):
-        """Full time series of one solution as a pandas DataFrame (see docs/conventions.md)."""
+        """Full time series of one solution as a pandas DataFrame (see docs/conventions.md);
+        ``frame.attrs["plan"]`` holds what the plan asks of the hardware (:mod:`plans`)."""
         import pandas as pd
 
         X = self.check(x)
@@ -224,7 +236,9 @@ class PlanningProblem:
         cols.update({k: base[:, j] for j, k in enumerate(("base_x", "base_y", "base_z"))})
         cols.update({k: w[:, j] for j, k in enumerate(("wx", "wy", "wz"))})
         cols.update({k: ee[:, j] for j, k in enumerate(("ee_x", "ee_y", "ee_z"))})
-        return pd.DataFrame(cols)
+        frame = pd.DataFrame(cols)
+        frame.attrs["plan"] = plans.from_samples(self, frame, b[0], psif[0])
+        return frame
 
     # -- symbolic form ------------------------------------------------------
     @cached_property

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from . import analysis, records as rec
+from . import analysis, plans, records as rec
 from .problems import get_problem, problem_dir
 from .storage import OutputError, Sweep, load_sweep
 from .suite import Suite, suite_from_dict
@@ -279,6 +279,7 @@ def write_report(folder: str | Path, comparison: list[str] | None = None) -> Pat
 
     lines += _paper_table(records, summary, entries, problems)
     lines += _success_table(summary, entries, suite["solvers"])
+    lines += _hardware_table(records, summary, entries, problems, suite["solvers"])
 
     lines += ["## Verdict", "", "Claim: *\"the QGA converges more rapidly and has a more accurate output than the "
               "GA\"*, tested at equal evaluation budgets on each problem with two-sided Mann–Whitney U tests "
@@ -400,6 +401,53 @@ def _success_table(summary, entries, solvers) -> list[str]:
              "tolerances (COCO's expected running time): evaluations summed over all runs up to the first evaluated "
              "plan that met both tolerances (the whole run when none did) divided by the number of runs that met "
              "them; ∞ when no run did.", ""] + _table(rows) + [""])
+
+
+def _hardware_cells(m: dict) -> list[str]:
+    return [f"{m['peak_joint_speed']:.3g}", f"{m['peak_joint_acceleration']:.3g}", f"{m['joint_travel']:.3g}",
+            f"{m['peak_base_rate']:.3g}", f"{m['peak_attitude_deviation_deg']:.3g}"]
+
+
+def _hardware_table(records, summary, entries, problems, solvers) -> list[str]:
+    """What the plans ask of the hardware, beside the final errors (plans.py)."""
+    head = ["plan", "final attitude error (°)", "final EE error (m)", "peak joint speed (rad/s)",
+            "peak joint acceleration (rad/s²)", "joint travel (rad)", "peak base rate (rad/s)",
+            "peak attitude deviation (°)"]
+    lines = ["## What the plans ask of the hardware", "",
+             "An objective value says whether a plan reaches its goal, not whether an operator could fly it. Per "
+             "plan, from its simulated time series: the peak joint speed and acceleration over all joints, the "
+             "joint travel (the total angle the joints turn through), the peak base angular rate and the largest "
+             "rotation of the base away from its initial attitude along the way. Solver rows are medians over "
+             "runs of the final plans; the paper sets no limits on any of them.", ""]
+    for e in entries:
+        label, problem = e["label"], problems[e["label"]]
+        rows = [head]
+        for s in solvers:
+            row = _row(summary, label, s["label"])
+            if row is None or np.isnan(row["median_peak_joint_speed"]):
+                continue
+            rows.append([f"{s['label']} (median)", _fmt(float(row["median_attitude_error_deg"])),
+                         _fmt(float(row["median_ee_error_m"]))]
+                        + [f"{row[f'median_{k}']:.3g}" for k in ("peak_joint_speed", "peak_joint_acceleration",
+                                                                 "joint_travel", "peak_base_rate",
+                                                                 "peak_attitude_deviation_deg")])
+        ok = [r for r in records if r["problem"]["label"] == label and rec.ok(r) and "plan" in r.get("final", {})]
+        best = min(ok, key=lambda r: r["fun"], default=None)
+        if best is not None:
+            rows.append([f"best plan found ({best['solver']['label']})",
+                         f"{best['final']['attitude_error_deg']:.4g}", f"{best['final']['ee_error']:.3g}"]
+                        + _hardware_cells(best["final"]["plan"]))
+        if problem is not None:
+            named = [("rest-to-rest path (b = 0)", np.zeros(problem.dim))]
+            if label == entries[0]["label"]:
+                named += [("b_GA as published", B_GA), ("b_QGA as published", B_QGA)]
+            for name, x in named:
+                full = problem.evaluate_full(x, plan=True)
+                rows.append([name, f"{full['attitude_error_deg'][0]:.4g}", f"{full['ee_error'][0]:.3g}"]
+                            + _hardware_cells({k: full[k][0] for k in plans.FIELDS}))
+        if len(rows) > 1:
+            lines += [f"### {label}", ""] + _table(rows) + [""]
+    return lines
 
 
 def _figures(folder: Path, entries) -> list[str]:

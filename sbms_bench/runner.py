@@ -70,6 +70,8 @@ def execute(run: Run) -> dict:
             if "integration_error_estimate" in full:
                 record["final"].update(integration_error_estimate=float(full["integration_error_estimate"][0]),
                                        steps=int(full["steps"][0]))
+            if hasattr(problem, "plan_metrics"):
+                record["final"]["plan"] = problem.plan_metrics(np.asarray(result.x))
     except Exception as exc:  # a failing run is recorded and the sweep goes on
         record.update({"status": "failed", "error": f"{type(exc).__name__}: {exc}",
                        "traceback": traceback.format_exc(limit=8)})

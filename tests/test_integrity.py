@@ -213,3 +213,7 @@ def test_records_keep_their_schema(tmp_path):
         if r["problem"]["name"] == "paper-6dof":
             assert "first_success" in r and r["final"]["success"] is False
             assert np.isfinite(r["fun"]) and r["problem"]["dim"] == 12
+            assert r["final"]["plan"]["peak_joint_speed"] > 0 and len(r["final"]["plan"]["joint_travel_per_joint"]) == 6
+    summary = write_tables(tmp_path / "out")["summary"]
+    planning = summary[summary["problem"] == "paper-6dof"]
+    assert (planning["median_peak_joint_speed"] > 0).all() and summary["median_peak_base_rate"].isna().sum() == 2

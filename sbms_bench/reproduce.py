@@ -181,11 +181,17 @@ def verdict(records: list[dict], problem: str, budget: int) -> tuple[list[str], 
     else:
         sentences.append("**Converges more rapidly: not supported.** At intermediate budgets neither is "
                          "consistently ahead (see the table).")
-    sentences.append(_convergence_sentence(conv, budget))
+    sentences.append(_convergence_sentence(conv, budget, {"QGA": _per_generation(by["qga"]),
+                                                          "GA": _per_generation(by["ga"])}))
     return sentences, rows
 
 
-def _convergence_sentence(conv: dict, budget: int) -> str:
+def _per_generation(runs: list[dict]) -> float:
+    """Median evaluations per generation (iteration) of a solver's runs."""
+    return float(np.median([r["nfev"] / max(r["nit"], 1) for r in runs if rec.ok(r)] or [np.nan]))
+
+
+def _convergence_sentence(conv: dict, budget: int, per_gen: dict) -> str:
     q, g = conv["qga"], conv["ga"]
     rule = (f"converged = no relative improvement above {rec.CONVERGENCE_RTOL:g} over the last "
             f"{rec.CONVERGENCE_WINDOW:.0%} of the {budget} evaluations")
@@ -193,19 +199,27 @@ def _convergence_sentence(conv: dict, budget: int) -> str:
     counts = (f"{len(q['converged'])} of {q['runs']} QGA runs and {len(g['converged'])} of {g['runs']} GA runs "
               f"converged ({rule}); {q['still_improving']} and {g['still_improving']} were still improving at "
               f"the end (Fisher's exact p = {conv['fisher_p']:.2g})")
-    if len(q["converged"]) < q["runs"] / 2 or len(g["converged"]) < g["runs"] / 2:
-        return (head + "not testable here.** " + counts + ". Where most runs have not converged within the budget, "
-                "their convergence points are not observed, so the data can neither confirm nor refute the paper's "
-                "iteration counts; what they can test is the anytime comparison above. The paper's counts are in "
-                "generations of unstated size; at this framework's 40 (QGA) and 36 (GA) evaluations per generation "
-                "80 and 152 generations would be 3200 and 5472 evaluations.")
+
+    def facts(name: str, c: dict) -> str:
+        gen = per_gen[name]
+        if not c["converged"]:
+            return (f"no {name} run converged within the budget ({budget / gen:.0f} generations of {gen:.0f} "
+                    f"evaluations)")
+        n = float(np.median(c["converged"]))
+        return (f"the converged {name} runs did so after a median {n:.0f} evaluations ({n / gen:.0f} generations "
+                f"of {gen:.0f})")
+
+    detail = f"{facts('QGA', q)}; {facts('GA', g)}"
     p, a = conv["mwu"]  # a = P(a QGA run converges in fewer evaluations than a GA run)
-    if np.isnan(p):
-        return head + "not testable here.** " + counts + "; too few converged runs of one of them to compare."
-    return (head + ("supported" if p < 0.05 and a > 0.5 else "not supported") + ".** " + counts
-            + f"; among converged runs the median evaluations to convergence are {np.median(q['converged']):.0f} "
-              f"(QGA) and {np.median(g['converged']):.0f} (GA), Mann–Whitney p = {p:.2g}, A12(QGA earlier) = "
-              f"{a:.2f}. Generations are not compared: their size differs between the two algorithms.")
+    if len(q["converged"]) < q["runs"] / 2 or len(g["converged"]) < g["runs"] / 2 or np.isnan(p):
+        return (head + "not testable as a comparison of convergence points.** " + counts + ": " + detail + ". "
+                "Comparing convergence points needs most runs of both to converge within the budget; a run still "
+                "improving at the end has not converged by then, and stopping it earlier would only have left it "
+                "worse. The paper's iteration counts (generations of unstated size) are therefore neither "
+                "confirmed nor refuted; what the data can test is the anytime comparison above.")
+    return (head + ("supported" if p < 0.05 and a > 0.5 else "not supported") + ".** " + counts + ": " + detail
+            + f"; Mann–Whitney p = {p:.2g}, A12(QGA earlier) = {a:.2f}. Generations are not compared: their size "
+              f"differs between the two algorithms.")
 
 
 def _problem_or_none(entry: dict, notes: list[str]):
@@ -400,7 +414,10 @@ def _success_table(summary, entries, solvers) -> list[str]:
              "Success rate: runs whose final plan meets both tolerances (EE error and attitude error). ERT to "
              "tolerances (COCO's expected running time): evaluations summed over all runs up to the first evaluated "
              "plan that met both tolerances (the whole run when none did) divided by the number of runs that met "
-             "them; ∞ when no run did.", ""] + _table(rows) + [""])
+             "them; ∞ when no run did. A finite ERT beside a 0 % success rate means that runs evaluated a plan "
+             "within both tolerances on their way but ended on a plan with a lower objective that misses one of "
+             "them (the objective measures the final attitude, and the EE error depends on the axis of the "
+             "remaining rotation as well as its angle).", ""] + _table(rows) + [""])
 
 
 def _hardware_cells(m: dict) -> list[str]:
@@ -418,7 +435,8 @@ def _hardware_table(records, summary, entries, problems, solvers) -> list[str]:
              "plan, from its simulated time series: the peak joint speed and acceleration over all joints, the "
              "joint travel (the total angle the joints turn through), the peak base angular rate and the largest "
              "rotation of the base away from its initial attitude along the way. Solver rows are medians over "
-             "runs of the final plans; the paper sets no limits on any of them.", ""]
+             "runs of the final plans; the paper sets no limits on any of them, so neither does the objective, "
+             "and plans that reach the goal may do so only with joint rates and travel no hardware allows.", ""]
     for e in entries:
         label, problem = e["label"], problems[e["label"]]
         rows = [head]

@@ -50,7 +50,7 @@ class Comparison:
             out.append(f"  ... and {len(self.differences) - most} more differing runs")
         for name, only in ((self.a, self.only_a), (self.b, self.only_b)):
             if only:
-                out.append(f"{len(only)} runs only in {name}" + (f", e.g. {only[0]}" if only else ""))
+                out.append(f"{len(only)} runs only in {name}, e.g. {only[0]}")
         return out
 
 

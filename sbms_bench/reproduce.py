@@ -114,7 +114,7 @@ def _by_solver(records: list[dict], problem: str) -> dict[str, list[dict]]:
             for s in ("qga", "ga")}
 
 
-def convergence(records: list[dict], problem: str, budget: int) -> dict:
+def convergence(records: list[dict], problem: str) -> dict:
     """QGA vs GA on convergence measured in evaluations (records.evaluations_to_convergence)."""
     by = _by_solver(records, problem)
     out = {}
@@ -123,7 +123,7 @@ def convergence(records: list[dict], problem: str, budget: int) -> dict:
         out[s] = {"runs": len(runs), "converged": [n for n, c in pairs if c],
                   "still_improving": sum(rec.ok(r) and not c for r, (_, c) in zip(runs, pairs))}
     q, g = out["qga"], out["ga"]
-    table = [[len(q["converged"]), q["runs"] - len(q["converged"])], [len(g["converged"]), g["runs"] - len(g["converged"])]]
+    table = [[len(c["converged"]), c["runs"] - len(c["converged"])] for c in (q, g)]
     out["fisher_p"] = float(stats.fisher_exact(table).pvalue) if q["runs"] and g["runs"] else np.nan
     out["mwu"] = _compare(q["converged"], g["converged"]) if len(q["converged"]) >= 2 and len(g["converged"]) >= 2 \
         else (np.nan, np.nan)
@@ -143,7 +143,7 @@ def verdict(records: list[dict], problem: str, budget: int) -> tuple[list[str], 
         p, a = _compare(q, g)
         tests.append(p)
         rows.append([f"best-so-far after {n} evaluations ({frac:.0%})", np.median(q), np.median(g), p, a])
-    conv = convergence(records, problem, budget)
+    conv = convergence(records, problem)
     if not np.isnan(conv["mwu"][0]):
         tests.append(conv["mwu"][0])
         rows.append(["evaluations to convergence (converged runs only)", np.median(conv["qga"]["converged"]),

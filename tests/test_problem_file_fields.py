@@ -1,6 +1,5 @@
 """A misspelt field in a problem or robot file is an error naming the file, the field and the closest name."""
 
-from pathlib import Path
 
 import pytest
 
@@ -9,16 +8,7 @@ from sbms_bench.cli import main
 from sbms_bench.problem_file import FIELDS, OPTIONS, load_planning, load_robot
 from sbms_bench.problems import problem_dir
 
-ROBOT = (problem_dir() / "robots" / "chen-zhou-2017.toml").read_text()
-PROBLEM = (problem_dir() / "paper-6dof.toml").read_text().replace(
-    'robot = "robots/chen-zhou-2017.toml"', 'robot = "robot.toml"')
-
-
-def _write(tmp_path: Path, robot=ROBOT, problem=PROBLEM) -> Path:
-    (tmp_path / "robot.toml").write_text(robot)
-    path = tmp_path / "problem.toml"
-    path.write_text(problem)
-    return path
+from test_problem_files import PROBLEM, ROBOT, _write  # editable copies of paper-6dof and its robot
 
 
 def _once(text: str, old: str, new: str) -> str:

@@ -1,6 +1,5 @@
 """A misspelt field in a problem or robot file is an error naming the file, the field and the closest name."""
 
-
 import pytest
 
 from sbms_bench import ProblemFileError, get_problem

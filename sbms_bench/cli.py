@@ -291,7 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "search on paper-6dof and paper-6dof-reachable into results/reproduce/, write "
                                    "tables, figures and REPORT.md, and compare every run with the committed "
                                    "reference in results/paper/.")
-    p.add_argument("--quick", action="store_true", help="3 seeds, 800 evaluations (about a minute)")
+    p.add_argument("--quick", action="store_true", help="3 seeds, 800 evaluations (about 20 s)")
     p.add_argument("--seeds", type=int, default=None, help="seeds per solver (default 20)")
     p.add_argument("--budget", type=int, default=None, help="evaluations per run (default 8000)")
     p.add_argument("--problems", default=None, help="more problems, comma separated (e.g. paper-6dof-free)")

@@ -77,10 +77,10 @@ def reproduce(out: str | Path | None = None, quick: bool = False, seeds=None, bu
             except OutputError as exc:
                 lines = [f"the reference cannot be compared: {exc}"]
             else:
-                lines = [f"against the reference {reference}: " + result.lines()[0]] + result.lines()[1:]
-                if not result.common:
-                    lines.append("(no run of this sweep is in the reference, which holds the default suite: "
-                                 "only like is compared with like)")
+                lines = ([f"against the reference {reference}: " + result.lines()[0]] + result.lines()[1:]
+                         if result.common else
+                         [f"against the reference {reference}: no run of this sweep is in it (it holds the default "
+                          f"suite), so there is nothing to compare"])
         else:
             lines = [f"no reference folder at {reference}: nothing to compare with"]
     write_report(out, comparison=lines)

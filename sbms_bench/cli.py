@@ -47,10 +47,28 @@ def _planning(name: str):
 
 
 def cmd_problems(args) -> int:
-    rows = list_problems()
+    if args.kinds:
+        from .problem_file import KINDS
+
+        rows = list(KINDS.items())
+    else:
+        rows = list_problems()
     width = max(len(name) for name, _ in rows)
     for name, description in rows:
         print(f"{name:<{width}}  {description}")
+    return 0
+
+
+def cmd_robots(args) -> int:
+    from .problem_file import load_robot
+    from .problems import problem_dir
+
+    for path in sorted((problem_dir() / "robots").glob("*.toml")):
+        robot = load_robot(path)
+        arm = robot.total_mass - robot.base_mass
+        print(f"{robot.name}  {robot.meta.get('description', '')}")
+        print(f"    {robot.n} DOF; base {robot.base_mass:g} kg, arm {arm:g} kg (base/arm {robot.base_mass / arm:.3g}); "
+              f"end effector on {robot.links[robot.ee_index].name}; file robots/{path.name}")
     return 0
 
 
@@ -250,7 +268,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("problems", help="list the registered problems", description="List registered problems.")
+    p.add_argument("--kinds", action="store_true", help="list the problem kinds instead")
     p.set_defaults(func=cmd_problems)
+
+    p = sub.add_parser("robots", help="list the shipped robots",
+                       description="List the shipped robots with DOF, masses, end effector and file.")
+    p.set_defaults(func=cmd_robots)
 
     p = sub.add_parser("solvers", help="list the registered solvers and their hyperparameters",
                        description="List every solver (built-in and plugins) with origin, description and "

@@ -217,7 +217,11 @@ def robot_from_dict(data: dict, source: str | Path) -> Robot:
                  {"description": data.get("description", ""), "source": str(source), "inertia_check": check})
 
 
-KINDS = ("sine-polynomial", "sine-polynomial-free")
+KINDS = {  # problem kind -> what it is (planning.py)
+    "sine-polynomial": "x = b (2 per joint); the path ends at phi_d from IK; f = |dQ|/K_Q + |phi_d - phi(t_f)|/K_phi "
+                       "(the paper's eq. 14)",
+    "sine-polynomial-free": "x = [b, phi_f]; the final configuration is free; f = |dQ|/K_Q + |P_e(t_f) - P_ed|/K_pe",
+}
 
 
 @dataclass

@@ -78,3 +78,19 @@ def test_export_urdf_writes_a_loadable_robot(tmp_path, capsys):
 def test_planning_commands_refuse_test_functions(tmp_path, capsys):
     assert main(["simulate", "sphere", "--x", "0", "--out", str(tmp_path / "x.csv")]) == 2
     assert "robot planning problem" in capsys.readouterr().err
+
+
+def test_robots_lists_every_shipped_robot_with_its_dof_and_masses(capsys):
+    from sbms_bench.problems import problem_dir
+
+    assert main(["robots"]) == 0
+    out = capsys.readouterr().out
+    for path in (problem_dir() / "robots").glob("*.toml"):
+        assert f"file robots/{path.name}" in out
+    assert "6 DOF; base 100.2 kg, arm 57.1 kg" in out and "end effector on link6" in out
+
+
+def test_problems_kinds_lists_the_problem_kinds(capsys):
+    assert main(["problems", "--kinds"]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[0].startswith("sine-polynomial ") and "sine-polynomial-free" in out

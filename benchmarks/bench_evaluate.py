@@ -42,17 +42,18 @@ def test_evaluate_numba_tolerance_1e6(benchmark, problem_tol6, batch):
 def test_evaluate_scalar_kernel(benchmark, problem, batch):
     """Ours with the fused kernel that takes one individual at a time (no SIMD
     across individuals): the vectorised kernel's own baseline."""
-    from sbms_bench.kernels import _load_numba, fused_source
+    from sbms_bench.kernels import _load_numba, fused_source, kernel_parameters
 
     import sbms_bench
 
     kernel = _load_numba(fused_source(problem.robot, problem.traj, problem.scheme))
     nodes, q0 = problem.nodes, np.asarray(problem.spec.q0, dtype=float)
+    par = np.array(kernel_parameters(problem.traj))
 
     def run():  # the same work as evaluate without step doubling: with the estimate
         b, psif, phif = problem.split(problem.check(batch))
         q, coarse, closest = np.empty((len(batch), 4)), np.empty((len(batch), 4)), np.empty(len(batch))
-        kernel(np.ascontiguousarray(b), np.ascontiguousarray(psif), nodes, q0, q, coarse, closest)
+        kernel(np.ascontiguousarray(b), np.ascontiguousarray(psif), nodes, par, q0, q, coarse, closest)
         return problem.score(q, b, psif, phif, 2.0 * np.arccos(np.minimum(closest, 1.0)))["objective"]
 
     run()  # JIT / cache warm-up

@@ -8,6 +8,7 @@ for both the symbolic and the fast numeric paths, with no C compiler needed.
 
 from __future__ import annotations
 
+import re
 from typing import Callable
 
 import casadi as ca
@@ -113,26 +114,34 @@ _SCALAR_OVERRIDES = {
 def scalar_block(fn: ca.Function, inputs: list[list[str]], outputs: list[list[str]], prefix: str) -> list[str]:
     """Scalar statements evaluating ``fn`` inline: input k, nonzero j is the
     expression ``inputs[k][j]``; output k, nonzero j is assigned to ``outputs[k][j]``.
-    Work variables are named ``{prefix}{slot}`` so several blocks can share a scope."""
+    Work variables are named ``{prefix}{instruction}``, so several blocks can
+    share a scope and each is assigned once (CasADi reuses its work slots; names
+    assigned more than once cost numba compile time)."""
     lines = []
+    slot: dict[int, str] = {}  # work slot -> the name holding its current value
+
+    def arg(a: int) -> str:
+        return slot[a]
+
     for k in range(fn.n_instructions()):
         op, ins, res = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
-        w = f"{prefix}{res[0]}"
+        w = f"{prefix}{k}"
+        if op == ca.OP_OUTPUT:
+            lines.append(f"{outputs[res[0]][res[1]]} = {arg(ins[0])}")
+            continue
         if op == ca.OP_INPUT:
             lines.append(f"{w} = {inputs[ins[0]][ins[1]]}")
-        elif op == ca.OP_OUTPUT:
-            lines.append(f"{outputs[res[0]][res[1]]} = {prefix}{ins[0]}")
         elif op == ca.OP_CONST:
             lines.append(f"{w} = {float(fn.instruction_constant(k))!r}")
         elif op in _SCALAR_OVERRIDES:
-            args = [f"{prefix}{a}" for a in ins]
-            lines.append(f"{w} = " + _SCALAR_OVERRIDES[op].format(*args))
+            lines.append(f"{w} = " + _SCALAR_OVERRIDES[op].format(*[arg(a) for a in ins]))
         elif op in _BINARY:
-            lines.append(f"{w} = " + _BINARY[op].format(f"{prefix}{ins[0]}", f"{prefix}{ins[1]}"))
+            lines.append(f"{w} = " + _BINARY[op].format(arg(ins[0]), arg(ins[1])))
         elif op in _UNARY:
-            lines.append(f"{w} = " + _UNARY[op].format(f"{prefix}{ins[0]}"))
+            lines.append(f"{w} = " + _UNARY[op].format(arg(ins[0])))
         else:
             raise ValueError(f"CasADi operation {op} has no scalar translation")
+        slot[res[0]] = w
     # every output nonzero must be assigned even if CasADi found it structurally zero
     assigned = {line.split(" = ")[0] for line in lines}
     lines += [f"{name} = 0.0" for row in outputs for name in row if name not in assigned]
@@ -160,3 +169,36 @@ def map_source(fn: ca.Function, name: str = "kernel") -> str:
              f"def {name}({', '.join(args)}, out):", "    for i in range(x0.shape[0]):"]
     lines += [f"        {line}" for line in body]
     return "\n".join(lines) + "\n"
+
+
+_ASSIGN = re.compile(r"^([A-Za-z_]\w*(?:, [A-Za-z_]\w*)*) = (?!=)(.*)$")
+_NAME = re.compile(r"(?<![\w.])[A-Za-z_]\w*")
+
+
+def single_assignment(lines: list[str], tag: str) -> list[str]:
+    """Straight-line statements renamed so that every name they assign is
+    assigned once (``x`` becomes ``x_{tag}{version}``), reads following suit;
+    names read but not assigned keep theirs. Numba's SSA reconstruction costs
+    (names assigned more than once) x (statements): it was two thirds of a
+    kernel's compile time. Only for a block whose assigned names are not read
+    after it (a loop body whose state lives in arrays)."""
+    current: dict[str, str] = {}
+    version: dict[str, int] = {}
+    out = []
+
+    def read(text: str) -> str:
+        return _NAME.sub(lambda m: current.get(m.group(0), m.group(0)), text)
+
+    for line in lines:
+        m = _ASSIGN.match(line)
+        if m is None:  # a store into an array, or a call
+            out.append(read(line))
+            continue
+        rhs = read(m.group(2))
+        names = []
+        for name in m.group(1).split(", "):
+            version[name] = version.get(name, 0) + 1
+            current[name] = f"{name}_{tag}{version[name]}"
+            names.append(current[name])
+        out.append(f"{', '.join(names)} = {rhs}")
+    return out

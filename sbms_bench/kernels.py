@@ -179,22 +179,36 @@ def step_function(scheme: str, h: float | None = None, frame: str = "base") -> c
     return ca.Function("step", [q, w] + ([length] if h is None else []), [ca.vertcat(*qn)])
 
 
+def kernel_parameters(traj) -> list[float]:
+    """The run-time constants of one instance: t_f, then the family's
+    ``kernel_parameters()`` (none for a family without that method). They are
+    kernel arguments, not compiled in, so that every instance of one robot
+    and family shares one compiled kernel."""
+    own = getattr(traj, "kernel_parameters", None)
+    return [float(traj.tf)] + ([] if own is None else [float(v) for v in own()])
+
+
+def _par_args(par: ca.SX) -> tuple:
+    return ([par[k] for k in range(par.numel())],) if par.numel() else ()
+
+
 def coefficient_function(traj) -> ca.Function:
-    """SX function (x_path[dim_path], final[n]) -> the family's per-individual
-    coefficients [n_coef n] (sine polynomial: the phase coefficients c3..c7)."""
-    n = len(traj.phi0)
-    b, psif = ca.SX.sym("b", traj.dim_path), ca.SX.sym("psif", n)
-    out = traj.coefficient_exprs([b[k] for k in range(traj.dim_path)], [psif[i] for i in range(n)])
-    return ca.Function("coefficients", [b, psif], [ca.vertcat(*out)])
+    """SX function (x_path[dim_path], final[n], par) -> the family's per-individual
+    coefficients [n_coef n] (sine polynomial: the phase coefficients c3..c7);
+    ``par`` the family's kernel parameters."""
+    n, npar = len(traj.phi0), len(kernel_parameters(traj)) - 1
+    b, psif, par = ca.SX.sym("b", traj.dim_path), ca.SX.sym("psif", n), ca.SX.sym("par", npar)
+    out = traj.coefficient_exprs([b[k] for k in range(traj.dim_path)], [psif[i] for i in range(n)], *_par_args(par))
+    return ca.Function("coefficients", [b, psif, par], [ca.vertcat(*out)])
 
 
 def phase_function(traj) -> ca.Function:
-    """SX function (c[n_coef n], s) -> (psi[n], dpsi/dt[n]): the phase and its
+    """SX function (c[n_coef n], s, par) -> (psi[n], dpsi/dt[n]): the phase and its
     rate (``traj.inner_sine``) or the joint angle and its rate."""
-    n, k = len(traj.phi0), traj.n_coef
-    c, s = ca.SX.sym("c", k * n), ca.SX.sym("s")
-    out = [traj.node_exprs(i, [c[k * i + j] for j in range(k)], s) for i in range(n)]
-    return ca.Function("phase", [c, s], [ca.vertcat(*[o[0] for o in out]), ca.vertcat(*[o[1] for o in out])])
+    n, k, npar = len(traj.phi0), traj.n_coef, len(kernel_parameters(traj)) - 1
+    c, s, par = ca.SX.sym("c", k * n), ca.SX.sym("s"), ca.SX.sym("par", npar)
+    out = [traj.node_exprs(i, [c[k * i + j] for j in range(k)], s, *_par_args(par)) for i in range(n)]
+    return ca.Function("phase", [c, s, par], [ca.vertcat(*[o[0] for o in out]), ca.vertcat(*[o[1] for o in out])])
 
 
 def rate_from_trig_function(robot: Robot, traj) -> ca.Function:
@@ -252,7 +266,7 @@ class _Parts:
         self.coef_fn, self.phase_fn = coefficient_function(traj), phase_function(traj)
         self.rate_fn = rate_from_trig_function(robot, traj)
         self.step_fn = step_function(scheme, frame=frame)  # the step length is computed in the kernel
-        self.tf = float(traj.tf)
+        self.par = [f"par{k}" for k in range(len(kernel_parameters(traj)) - 1)]  # P[1:], read once per call
         self.weights = coarse_weights(scheme)
         if self.sine:
             self.amp = [float(a) for a in traj.amplitude]
@@ -262,13 +276,20 @@ class _Parts:
         self.coefs = [f"c{k}" for k in range(traj.n_coef * self.n)]
         self.psi, self.dpsi = [f"psi{i}" for i in range(self.n)], [f"dpsi{i}" for i in range(self.n)]
 
+    def preamble(self) -> list[str]:
+        """The run-time constants (kernel_parameters), read once per call."""
+        lines = ["tf = P[0]", f"nsteps = S.shape[0] // {self.m}", "h = tf / nsteps", "h2 = (2.0 * tf) / nsteps"]
+        return lines + [f"{v} = P[{k + 1}]" for k, v in enumerate(self.par)]
+
     def head(self, coefs: list[str]) -> list[str]:
         n = self.n
         return codegen.scalar_block(self.coef_fn, [[f"B[i, {k}]" for k in range(self.dim_path)],
-                                                   [f"PSIF[i, {k}]" for k in range(n)]], [coefs], "h_")
+                                                   [f"PSIF[i, {k}]" for k in range(n)], self.par], [coefs], "h_")
 
-    def phase(self, j: int, prefix: str) -> list[str]:
-        return codegen.scalar_block(self.phase_fn, [self.coefs, [f"S[base + {j}]"]], [self.psi, self.dpsi], prefix)
+    def phase(self, node: str, prefix: str) -> list[str]:
+        """Phases (or angles) and their rates at node ``node`` of the step."""
+        return codegen.scalar_block(self.phase_fn, [self.coefs, [f"S[base + {node}]"], self.par],
+                                    [self.psi, self.dpsi], prefix)
 
     def exact_trig(self, i: int) -> list[str]:
         if not self.sine:  # psi is the joint angle itself; sp, cp stay unused
@@ -294,23 +315,24 @@ class _Parts:
             lines += [f"ds, dc = {sincos}(d)", f"{s}, {c} = {s} * dc + {c} * ds, {c} * dc - {s} * ds"]
         return lines + [f"ang{i} = qn", f"pp{i} = psi{i}"]
 
-    def rate(self, j: int, outputs: list[str]) -> list[str]:
+    def rate(self, outputs: list[str]) -> list[str]:
         n = self.n
         return codegen.scalar_block(self.rate_fn, [[f"cp{i}" for i in range(n)], self.dpsi,
                                                    [f"cq{i}" for i in range(n)], [f"sq{i}" for i in range(n)]],
-                                    [outputs], f"r{j}_")
+                                    [outputs], "r_")
 
-    def coarse(self) -> list[str]:
+    def coarse(self, prev: list[str], cur: list[str]) -> list[str]:
         """The double step of the error estimate, from the previous step's node
         rates (v) and this step's (w) to its increment cn0..cn3: the rates at the
-        double step's nodes are interpolated, then the scheme's step of length 2h.
+        double step's nodes are interpolated (``prev``, ``cur``: the 3m rates as
+        expressions), then the scheme's step of length 2h.
         Its half angle (up to ~0.33 at the default steps) goes to the Taylor
         series in both kernels, tracked in ``mc`` against COARSE_LIMIT: the series
         is good to ~1e-10 there, plenty for an estimate. Beyond it (over 2 rad per
         double step) it is poor in both, where the estimate is far above any
         tolerance anyway."""
         m = self.m
-        src = [f"v{j}_{k}" for j in range(m) for k in range(3)] + [f"w{j}_{k}" for j in range(m) for k in range(3)]
+        src = prev + cur
         lines = []
         for c in range(m):
             for k in range(3):
@@ -341,43 +363,38 @@ class _Parts:
 
 
 def fused_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
-    """Numba kernel (B, PSIF, S, q0, out, coarse, closest): the final base
+    """Numba kernel (B, PSIF, S, P, q0, out, coarse, closest): the final base
     quaternion of every individual, that of the error estimate's double steps
     (attitude.integrate_with_estimate) and the smallest |q . q0| over the step
     ends (the base's largest excursion is 2 acos of it); trajectory + base rate +
     Magnus steps in one loop, one individual at a time, libm wherever an
-    increment is too large for the Taylor series."""
+    increment is too large for the Taylor series. ``P``: kernel_parameters."""
     p = _Parts(robot, traj, scheme, frame)
     n, m = p.n, p.m
+    W = [f"W[{r}]" for r in range(3 * m)]  # this step's node rates
+    V = [f"V[{r}]" for r in range(3 * m)]  # the previous step's
     head = p.head(p.coefs) + [f"{v}{i} = 0.0" for i in range(n) for v in _TRIG_STATE]
-    body: list[str] = [f"exact = st % {ANCHOR_EVERY} == 0"]
-    for j in range(m):
-        body += p.phase(j, f"p{j}_")
-        for i in range(n):
-            step = p.step_trig(i, "_sincos_small", track=False)
-            if j == 0:
-                body += ["if exact:"] + [f"    {x}" for x in p.exact_trig(i) + [f"pp{i} = psi{i}"]]
-                body += ["else:"] + [f"    {x}" for x in step]
-            else:
-                body += step
-        body += p.rate(j, [f"w{j}_{k}" for k in range(3)])
+    node = p.phase("j", "p_")
+    node += ["if j == 0 and exact:"] + [f"    {x}" for i in range(n) for x in p.exact_trig(i) + [f"pp{i} = psi{i}"]]
+    node += ["else:"] + [f"    {x}" for i in range(n) for x in p.step_trig(i, "_sincos_small", track=False)]
+    node += p.rate(["r0", "r1", "r2"]) + [f"W[3 * j + {k}] = r{k}" for k in range(3)]
     qs = ["qw", "qx", "qy", "qz"]
-    body += p.step(qs, [f"w{j}_{k}" for j in range(m) for k in range(3)], [f"n{k}" for k in range(4)], track=None)
+    body = [f"exact = st % {ANCHOR_EVERY} == 0", f"for j in range({m}):"] + [f"    {x}" for x in node]
+    body += p.step(qs, W, [f"n{k}" for k in range(4)], track=None)
     body += [f"{qs[k]} = n{k}" for k in range(4)] + [_CLOSEST.format(q="n", lhs="cl", prev="cl")]
-    body += ["if st % 2 == 1:"] + [f"    {x}" for x in p.coarse() + _product(QC, [f"cn{k}" for k in range(4)], frame)]
-    body += [f"v{j}_{k} = w{j}_{k}" for j in range(m) for k in range(3)]
-    lines = ["import math", "from numba import njit", _SINCOS, "",
-             "@njit(cache=True, fastmath={\"contract\"})", "def kernel(B, PSIF, S, q0, out, coarse, closest):",
-             f"    nsteps = S.shape[0] // {m}", f"    h = {p.tf!r} / nsteps", f"    h2 = {2 * p.tf!r} / nsteps",
-             "    for i in range(B.shape[0]):"]
+    body += ["if st % 2 == 1:"] + [f"    {x}" for x in p.coarse(V, W) + _product(QC, [f"cn{k}" for k in range(4)], frame)]
+    body += [f"for r in range({3 * m}):", "    V[r] = W[r]"]
+    lines = ["import math", "import numpy as np", "from numba import njit", _SINCOS, "",
+             "@njit(cache=True, fastmath={\"contract\"})", "def kernel(B, PSIF, S, P, q0, out, coarse, closest):"]
+    lines += [f"    {x}" for x in p.preamble()]
+    lines += [f"    W = np.zeros({3 * m})", f"    V = np.zeros({3 * m})", "    for i in range(B.shape[0]):"]
     lines += [f"        {line}" for line in head]
     lines += [f"        {q} = q0[{k}]" for k, q in enumerate(qs)] + [f"        {q} = q0[{k}]" for k, q in enumerate(QC)]
-    lines += [f"        v{j}_{k} = 0.0" for j in range(m) for k in range(3)] + ["        mc = 0.0", "        cl = 1.0"]
+    lines += [f"        V[:] = 0.0", "        mc = 0.0", "        cl = 1.0"]
     lines += ["        for st in range(nsteps):", f"            base = st * {m}"]
     lines += [f"            {line}" for line in body]
     lines += ["        if nsteps % 2 == 1:  # the odd last step is shared by both solutions"]
-    lines += [f"            {x}" for x in p.step(QC, [f"v{j}_{k}" for j in range(m) for k in range(3)],
-                                                  [f"cn{k}" for k in range(4)], track=None)]
+    lines += [f"            {x}" for x in p.step(QC, V, [f"cn{k}" for k in range(4)], track=None)]
     lines += [f"            {qc} = cn{k}" for k, qc in enumerate(QC)]
     lines += [f"        out[i, {k}] = {q}" for k, q in enumerate(qs)]
     lines += [f"        coarse[i, {k}] = {q}" for k, q in enumerate(QC)] + ["        closest[i] = cl"]
@@ -385,23 +402,26 @@ def fused_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
 
 
 def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
-    """Numba kernel (B, PSIF, S, q0, out, coarse, closest, largest): as :func:`fused_source`,
-    but ``LANES`` individuals advance together, step by step, so that LLVM
-    vectorises the work across individuals (SIMD). Per step: exact trig at
-    anchors (a scalar pass, libm, that resets the trig state so the angle
-    addition after it adds exactly zero); one vectorised loop over the lanes for
-    the nodes' phases, trig, base rates and the Magnus step; a second one for the
-    error estimate's double-step increment; on odd steps a scalar pass that
-    applies it. The vectorised loops have no calls and no branches (Taylor series
-    only; ``error_model='numpy'`` drops numba's zero-division branches, which
-    would stop the vectoriser; the double step shares the first loop badly, hence
-    its own). ``largest[i]`` is the largest argument row i gave a series, scaled
-    to TAYLOR_LIMIT: where it exceeds that, the row must be recomputed by the
-    scalar kernel. Both kernels let LLVM contract multiply-adds into FMAs
-    (``fastmath={'contract'}``: one rounding instead of two, nothing reassociated;
-    24 % faster), so where a row lands (a SIMD lane or the scalar remainder)
-    changes its result by rounding only (~1e-15); the same batch gives the same
-    bits."""
+    """Numba kernel (B, PSIF, S, P, q0, out, coarse, closest, largest): as
+    :func:`fused_source`, but ``LANES`` individuals advance together, step by
+    step, so that LLVM vectorises the work across individuals (SIMD). Per step:
+    exact trig at anchors (a scalar pass, libm, that resets the trig state so
+    the angle addition after it adds exactly zero); per node one vectorised loop
+    over the lanes for the phases, trig and base rate; one for the Magnus step;
+    one for the error estimate's double-step increment; on odd steps a scalar
+    pass that applies it. The vectorised loops have no calls and no branches
+    (Taylor series only; ``error_model='numpy'`` drops numba's zero-division
+    branches, which would stop the vectoriser). ``largest[i]`` is the largest
+    argument row i gave a series, scaled to TAYLOR_LIMIT: where it exceeds that,
+    the row must be recomputed by the scalar kernel. Both kernels let LLVM
+    contract multiply-adds into FMAs (``fastmath={'contract'}``: one rounding
+    instead of two, nothing reassociated; 24 % faster), so where a row lands (a
+    SIMD lane or the scalar remainder) changes its result by rounding only
+    (~1e-15); the same batch gives the same bits.
+
+    The node code appears once (a loop over the nodes), and every loop body is
+    in single-assignment form (codegen.single_assignment): numba's compile time
+    grows with the code's size times the names assigned more than once."""
     p = _Parts(robot, traj, scheme, frame)
     n, m = p.n, p.m
     qs = ["qw", "qx", "qy", "qz"]
@@ -417,44 +437,48 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
     init = p.head([z(c) for c in p.coefs]) + [f"{z(q)} = q0[{k}]" for k, q in enumerate(qs)]
     init += [f"{z(q)} = q0[{k}]" for k, q in enumerate(QC)] + [f"{z(v)} = 0.0" for v in prev + ["mx", "mc"]]
     init += [f"{z('cl')} = 1.0"]
-    anchor = load + p.phase(0, "a_")
+    anchor = load + p.phase("0", "a_")
     for i in range(n):
         anchor += p.exact_trig(i) + [f"{z(v)} = {v}" for v in (f"sp{i}", f"cp{i}", f"ang{i}", f"sq{i}", f"cq{i}")]
         anchor.append(f"{z(f'pp{i}')} = psi{i}")
-    nodes = load + [f"{v} = {z(v)}" for v in trig + ["mx"]]
-    for j in range(m):
-        nodes += p.phase(j, f"p{j}_")
-        for i in range(n):
-            nodes += p.step_trig(i, "_sincos_taylor", track=True)
-        nodes += p.rate(j, rates[3 * j:3 * j + 3])
-    nodes += p.step([z(q) for q in qs], rates, [f"n{k}" for k in range(4)], track="mx")
-    nodes += [f"{z(q)} = n{k}" for k, q in enumerate(qs)]
-    nodes += [f"{z(w)} = {w}" for w in rates] + [f"{z(v)} = {v}" for v in trig + ["mx"]]
+    node = load + [f"{v} = {z(v)}" for v in trig + ["mx"]] + p.phase("j", "p_")
+    for i in range(n):
+        node += p.step_trig(i, "_sincos_taylor", track=True)
+    node += p.rate(["r0", "r1", "r2"])
+    node += [f"Z[{(slot[rates[0]] + k) * LANES} + {3 * LANES} * j + l] = r{k}" for k in range(3)]
+    node += [f"{z(v)} = {v}" for v in trig + ["mx"]]
+    step = [f"{v} = {z(v)}" for v in rates + ["mx"]]
+    step += p.step([z(q) for q in qs], rates, [f"n{k}" for k in range(4)], track="mx")
+    step += [f"{z(q)} = n{k}" for k, q in enumerate(qs)] + [f"{z('mx')} = mx"]
     # the double step's increment, in a loop of its own (in the loop above it stopped
     # LLVM from vectorising); computed every step, applied to qc on odd ones
-    estimate = [f"{v} = {z(v)}" for v in prev + rates + ["mc"]] + p.coarse()
+    estimate = [f"{v} = {z(v)}" for v in prev + rates + ["mc"]] + p.coarse(prev, rates)
     estimate += [f"{z(d)} = cn{k}" for k, d in enumerate(DQC)] + [f"{z(v)} = {w}" for v, w in zip(prev, rates)]
     estimate += [f"{z('mc')} = mc"]
-    # here, not in the loop above: there it changed how LLVM contracts the step (bits of q)
+    # here, not in the step's loop: there it changed how LLVM contracts the step (bits of q)
     estimate += [f"{x} = {z(q)}" for x, q in zip(("e0", "e1", "e2", "e3"), qs)]
     estimate += [_CLOSEST.format(q="e", lhs=z("cl"), prev=z("cl"))]
     product = _product([z(v) for v in QC], [z(v) for v in DQC], frame)
+    tags = iter(range(100))
 
     def loop(indent: str, lines: list[str]) -> list[str]:
-        return [f"{indent}for l in range(lanes):", f"{indent}    i = blk + l"] + [f"{indent}    {x}" for x in lines]
+        body = codegen.single_assignment(["i = blk + l"] + lines, f"L{next(tags)}_")
+        return [f"{indent}for l in range(lanes):"] + [f"{indent}    {x}" for x in body]
 
     src = ["import math", "import numpy as np", "from numba import njit", _SINCOS, "",
            '@njit(cache=True, fastmath={"contract"}, error_model="numpy")',
-           "def kernel(B, PSIF, S, q0, out, coarse, closest, largest):",
-           f"    nsteps = S.shape[0] // {m}", f"    h = {p.tf!r} / nsteps", f"    h2 = {2 * p.tf!r} / nsteps",
-           f"    Z = np.empty({len(slot) * LANES})",
-           f"    for blk in range(0, B.shape[0], {LANES}):",
-           f"        lanes = min({LANES}, B.shape[0] - blk)"]
+           "def kernel(B, PSIF, S, P, q0, out, coarse, closest, largest):"]
+    src += [f"    {x}" for x in p.preamble()]
+    src += [f"    Z = np.empty({len(slot) * LANES})",
+            f"    for blk in range(0, B.shape[0], {LANES}):",
+            f"        lanes = min({LANES}, B.shape[0] - blk)"]
     src += loop("        ", init)
-    src += ["        for st in range(nsteps):", f"            base = st * {m}", "            odd = st % 2 == 1",
+    src += ["        for st in range(nsteps):", f"            base = st * {m}",
             f"            if st % {ANCHOR_EVERY} == 0:"]
-    src += loop("                ", anchor) + loop("            ", nodes) + loop("            ", estimate)
-    src += ["            if odd:"] + loop("                ", product)
+    src += loop("                ", anchor)
+    src += [f"            for j in range({m}):"] + loop("                ", node)
+    src += loop("            ", step) + loop("            ", estimate)
+    src += ["            if st % 2 == 1:"] + loop("                ", product)
     tail = [f"{v} = {z(v)}" for v in prev + QC] + p.step(QC, prev, [f"cn{k}" for k in range(4)], track=None)
     tail += [f"{z(qc)} = cn{k}" for k, qc in enumerate(QC)]
     src += ["        if nsteps % 2 == 1:  # the odd last step is shared by both solutions"] + loop("            ", tail)
@@ -485,6 +509,7 @@ class AttitudeKernel:
         self.nodes = np.ascontiguousarray(nodes(scheme, steps))
         # the kernels take any step count: nodes and h come at run time
         self._task = (robot, traj, scheme, frame)
+        self.parameters = np.array(kernel_parameters(traj))  # instance data: the compiled code is shared
         self._factor = richardson_factor(scheme)
         self._kernel = _load_numba(lane_source(*self._task))
         self._scalar = None
@@ -501,15 +526,15 @@ class AttitudeKernel:
             b, psif = (np.concatenate([a, np.repeat(a[-1:], pad, axis=0)]) for a in (b, psif))
         out, coarse = np.empty((pop + pad, 4)), np.empty((pop + pad, 4))
         closest, largest = np.empty(pop + pad), np.empty(pop + pad)
-        self._kernel(b, psif, self.nodes, q0, out, coarse, closest, largest)
+        self._kernel(b, psif, self.nodes, self.parameters, q0, out, coarse, closest, largest)
         b, psif, out, coarse, closest, largest = (a[:pop] for a in (b, psif, out, coarse, closest, largest))
         redo = np.flatnonzero(~(largest <= TAYLOR_LIMIT))  # NaN too
         if redo.size:
             if self._scalar is None:
                 self._scalar = _load_numba(fused_source(*self._task))
             part, part_coarse, part_closest = np.empty((redo.size, 4)), np.empty((redo.size, 4)), np.empty(redo.size)
-            self._scalar(np.ascontiguousarray(b[redo]), np.ascontiguousarray(psif[redo]), self.nodes, q0, part,
-                         part_coarse, part_closest)
+            self._scalar(np.ascontiguousarray(b[redo]), np.ascontiguousarray(psif[redo]), self.nodes, self.parameters,
+                         q0, part, part_coarse, part_closest)
             out[redo], coarse[redo], closest[redo] = part, part_coarse, part_closest
             self.fallback_rows += redo.size
         return out, angle_between(out, coarse) / self._factor, 2.0 * np.arccos(np.minimum(closest, 1.0))

@@ -196,15 +196,20 @@ class QuinticBasis:
     def joint_state(self, x, final, s, ops):
         return joint_state(self, x, s, ops, phif=final)
 
-    def coefficient_exprs(self, x, final) -> list:
+    def kernel_parameters(self) -> list[float]:
+        """What an instance gives the compiled kernel at run time: 1/t_f and phi_0."""
+        return [1.0 / self.tf] + [float(p) for p in self.phi0]
+
+    def coefficient_exprs(self, x, final, par=None) -> list:
         out = []
         for i in range(self.n):
             _, end, r = joint_factors(self, x, i, final[i])
             out += [end] + list(r)
         return out
 
-    def node_exprs(self, i: int, coefs, s):
-        phi, dphi, _ = state_from_factors(self, (float(self.phi0[i]), coefs[0], list(coefs[1:])), s)
+    def node_exprs(self, i: int, coefs, s, par=None):
+        par = self.kernel_parameters() if par is None else par
+        phi, dphi, _ = state_from_factors(self, (par[1 + i], coefs[0], list(coefs[1:])), s, inv_tf=par[0])
         return phi, dphi
 
     def limit_violation(self, x, final) -> np.ndarray:
@@ -313,10 +318,11 @@ def _horner(coef, s):
     return acc
 
 
-def state_from_factors(traj: QuinticBasis, factors, s):
-    """phi_i and its first two time derivatives at s from :func:`joint_factors` (factored form)."""
+def state_from_factors(traj: QuinticBasis, factors, s, inv_tf=None):
+    """phi_i and its first two time derivatives at s from :func:`joint_factors`
+    (factored form); ``inv_tf`` an expression for 1/t_f (default its value)."""
     start, end, r = factors
-    inv_tf = 1.0 / traj.tf
+    inv_tf = 1.0 / traj.tf if inv_tf is None else inv_tf
     y = 2.0 * s - 1.0
     R = _horner(r, y)  # R and its s-derivatives (d/ds = 2 d/dy)
     R1 = _horner([2.0 * j * r[j] for j in range(1, len(r))], y)

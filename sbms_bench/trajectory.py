@@ -96,14 +96,22 @@ class SinePolynomial:
     def joint_state(self, x, final, s, ops):
         return joint_state(self, x, final, s, ops)
 
-    def coefficient_exprs(self, x, final) -> list:
-        """Per-individual coefficients, n_coef per joint: c3..c7 of the phase."""
-        n = len(self.phi0)
-        return [c for i in range(n) for c in phase_coefficients(self, x[2 * i], x[2 * i + 1], i, final[i])]
+    def kernel_parameters(self) -> list[float]:
+        """What an instance gives the compiled kernel at run time (so that the
+        instances of one robot share a kernel): 1/t_f, t_f^6, t_f^7 and psi_0."""
+        tf = self.tf
+        return [1.0 / tf, tf**6, tf**7] + [float(p) for p in self.psi0]
 
-    def node_exprs(self, i: int, coefs, s):
+    def coefficient_exprs(self, x, final, par=None) -> list:
+        """Per-individual coefficients, n_coef per joint: c3..c7 of the phase;
+        ``par`` the :meth:`kernel_parameters` as expressions (default: their values)."""
+        n, par = len(self.phi0), self.kernel_parameters() if par is None else par
+        return [c for i in range(n) for c in _coefficients(x[2 * i], x[2 * i + 1], par[3 + i], final[i], par[1], par[2])]
+
+    def node_exprs(self, i: int, coefs, s, par=None):
         """(psi_i, dpsi_i/dt) at s from joint i's coefficients."""
-        return phase_from_coefficients(self, i, coefs, s)[:2]
+        par = self.kernel_parameters() if par is None else par
+        return _phase(coefs, s, par[3 + i], par[0])[:2]
 
     def limit_violation(self, x, final) -> np.ndarray:
         """Largest excursion beyond the joint limits per row: none by construction."""
@@ -147,8 +155,12 @@ class SinePolynomial:
 def phase_coefficients(traj: SinePolynomial, b7, b6, i: int, psif):
     """(c3, c4, c5, c6, c7) with psi_i = psi_i0 + sum c_k s^k, s = t / t_f (any backend)."""
     tf = traj.tf
-    c6, c7 = b6 * tf**6, b7 * tf**7
-    dpsi = psif - float(traj.psi0[i])
+    return _coefficients(b7, b6, float(traj.psi0[i]), psif, tf**6, tf**7)
+
+
+def _coefficients(b7, b6, psi0, psif, tf6, tf7):
+    c6, c7 = b6 * tf6, b7 * tf7
+    dpsi = psif - psi0
     c3 = _G[0] * dpsi + _H6[0] * c6 + _H7[0] * c7
     c4 = _G[1] * dpsi + _H6[1] * c6 + _H7[1] * c7
     c5 = _G[2] * dpsi + _H6[2] * c6 + _H7[2] * c7
@@ -157,12 +169,15 @@ def phase_coefficients(traj: SinePolynomial, b7, b6, i: int, psif):
 
 def phase_from_coefficients(traj: SinePolynomial, i: int, coefficients, s):
     """psi_i and its first two time derivatives at s from :func:`phase_coefficients`."""
+    return _phase(coefficients, s, float(traj.psi0[i]), 1.0 / traj.tf)  # multiply by 1/t_f: this runs at every node
+
+
+def _phase(coefficients, s, psi0, inv_tf):
     c3, c4, c5, c6, c7 = coefficients
-    inv_tf = 1.0 / traj.tf  # multiply, not divide: this runs at every node
     s2 = s * s
     s3 = s2 * s
     # Horner in s on the common s^3 factor
-    psi = float(traj.psi0[i]) + s3 * (c3 + s * (c4 + s * (c5 + s * (c6 + s * c7))))
+    psi = psi0 + s3 * (c3 + s * (c4 + s * (c5 + s * (c6 + s * c7))))
     dpsi_ds = s2 * (3 * c3 + s * (4 * c4 + s * (5 * c5 + s * (6 * c6 + s * 7 * c7))))
     d2psi_ds2 = s * (6 * c3 + s * (12 * c4 + s * (20 * c5 + s * (30 * c6 + s * 42 * c7))))
     return psi, dpsi_ds * inv_tf, d2psi_ds2 * (inv_tf * inv_tf)

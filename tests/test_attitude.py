@@ -74,7 +74,8 @@ def test_simulate_agrees_with_evaluate(paper, rng):
 def test_vectorised_kernel_is_the_scalar_kernel_and_falls_back_on_large_increments(paper, rng):
     """At 160 steps some rows' trig increments pass the Taylor limit: exactly those
     are redone by the scalar kernel; every other row already agrees with it to
-    rounding (both contract multiply-adds into FMAs, not always the same ones)."""
+    rounding (both contract multiply-adds into FMAs, not always the same ones; the
+    numpy back end differs from either by up to ~4e-13 rad on paper-6dof)."""
     from sbms_bench.kernels import TAYLOR_LIMIT, AttitudeKernel, _load_numba, fused_source, lane_source
 
     steps = 160
@@ -84,15 +85,16 @@ def test_vectorised_kernel_is_the_scalar_kernel_and_falls_back_on_large_incremen
     kernel = AttitudeKernel(paper.robot, paper.traj, paper.scheme, steps)
     lanes, lanes_coarse, largest = np.empty((13, 4)), np.empty((13, 4)), np.empty(13)
     lanes_closest, scalar_closest = np.empty(13), np.empty(13)
-    _load_numba(lane_source(paper.robot, paper.traj, paper.scheme))(b, psif, kernel.nodes, q0, lanes,
-                                                                             lanes_coarse, lanes_closest, largest)
+    _load_numba(lane_source(paper.robot, paper.traj, paper.scheme))(b, psif, kernel.nodes, kernel.parameters,
+                                                                             q0, lanes, lanes_coarse, lanes_closest,
+                                                                             largest)
     scalar, scalar_coarse = np.empty((13, 4)), np.empty((13, 4))
-    _load_numba(fused_source(paper.robot, paper.traj, paper.scheme))(b, psif, kernel.nodes, q0, scalar,
-                                                                              scalar_coarse, scalar_closest)
+    _load_numba(fused_source(paper.robot, paper.traj, paper.scheme))(b, psif, kernel.nodes, kernel.parameters,
+                                                                              q0, scalar, scalar_coarse, scalar_closest)
     big = largest > TAYLOR_LIMIT
     assert 0 < big.sum() < 13
-    assert np.all(angle_between(lanes[~big], scalar[~big]) < 1e-13)
-    assert np.all(angle_between(lanes_coarse[~big], scalar_coarse[~big]) < 1e-13)
+    assert np.all(angle_between(lanes[~big], scalar[~big]) < 5e-13)
+    assert np.all(angle_between(lanes_coarse[~big], scalar_coarse[~big]) < 5e-13)
     assert np.all(np.abs(lanes_closest[~big] - scalar_closest[~big]) < 1e-13)
     q, estimate, excursion = kernel(b, psif, q0)
     assert kernel.fallback_rows == big.sum()
@@ -163,3 +165,41 @@ def test_a_first_compile_says_so_and_a_cached_kernel_does_not(tmp_path):
     assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
     assert "sbms-bench: compiling evaluation kernel" in first.stderr and "compiled" in first.stderr
     assert "compiling" not in second.stderr and first.stdout == second.stdout
+
+
+def test_problems_of_one_robot_and_family_share_one_compiled_kernel(paper):
+    """t_f, psi_0 (phi_0) are kernel arguments: paper-6dof-reachable (t_f = 6 s) and a
+    problem with another phi_0 use paper-6dof's compiled kernel, and each gets its own
+    final attitude (that of the numpy back end, which compiles nothing)."""
+    from dataclasses import replace
+
+    from sbms_bench import get_problem
+
+    other_tf = get_problem("paper-6dof-reachable")
+    other_phi0 = PlanningProblem(replace(paper.spec, phi0=paper.spec.phi0 + np.radians(5.0)))
+    assert other_tf.spec.tf != paper.spec.tf
+    kernels = [p._attitude_kernels(p.steps) for p in (paper, other_tf, other_phi0)]
+    assert kernels[0]._kernel is kernels[1]._kernel is kernels[2]._kernel
+    assert len({tuple(k.parameters) for k in kernels}) == 3
+    X = np.random.default_rng(9).uniform(paper.lower, paper.upper, (6, paper.dim))
+    for problem in (paper, other_tf, other_phi0):
+        fast = problem.final_attitude(X)
+        slow = PlanningProblem(problem.spec, backend="numpy").final_attitude(X)
+        assert np.all(angle_between(fast, slow) < 1e-11)
+    assert np.all(angle_between(paper.final_attitude(X), other_tf.final_attitude(X)) > 1e-6)
+
+
+def test_single_assignment_keeps_the_meaning_of_straight_line_code():
+    from sbms_bench.codegen import single_assignment
+
+    lines = ["a = x + 1.0", "b, a = a * 2.0, a - y", "a = max(a, abs(b))", "Z[k + l] = a * b", "c = math.sin(a)"]
+    renamed = single_assignment(lines, "t")
+    assert renamed[:2] == ["a_t1 = x + 1.0", "b_t1, a_t2 = a_t1 * 2.0, a_t1 - y"]
+    env = {"x": 0.3, "y": 2.0, "k": 1, "l": 0, "Z": [0.0, 0.0], "math": __import__("math")}
+    first, second = dict(env, Z=[0.0, 0.0]), dict(env, Z=[0.0, 0.0])
+    exec("\n".join(lines), first)
+    exec("\n".join(renamed), second)
+    assert first["Z"] == second["Z"] and first["c"] == second["c_t1"]
+    targets = [line.split(" = ")[0] for line in renamed if not line.startswith("Z[")]
+    names = [t for line in targets for t in line.split(", ")]
+    assert len(names) == len(set(names))

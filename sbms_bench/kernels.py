@@ -390,7 +390,7 @@ def fused_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
     lines += [f"    W = np.zeros({3 * m})", f"    V = np.zeros({3 * m})", "    for i in range(B.shape[0]):"]
     lines += [f"        {line}" for line in head]
     lines += [f"        {q} = q0[{k}]" for k, q in enumerate(qs)] + [f"        {q} = q0[{k}]" for k, q in enumerate(QC)]
-    lines += [f"        V[:] = 0.0", "        mc = 0.0", "        cl = 1.0"]
+    lines += ["        V[:] = 0.0", "        mc = 0.0", "        cl = 1.0"]
     lines += ["        for st in range(nsteps):", f"            base = st * {m}"]
     lines += [f"            {line}" for line in body]
     lines += ["        if nsteps % 2 == 1:  # the odd last step is shared by both solutions"]

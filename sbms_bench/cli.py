@@ -174,10 +174,17 @@ def _exit_interrupted() -> None:
 
 
 def cmd_report(args) -> int:
-    from .report import write_tables
+    from .report import write_aggregate, write_tables
 
     tables = write_tables(args.folder)
     print(analysis_summary(tables))
+    written = write_aggregate(args.folder, tables["sweep"])
+    for b in written["aggregate"].best.itertuples():
+        print(f"best on {b.scope}: {b.best} (mean rank {b.mean_rank:.2f} over {b.instances} instances)")
+    for u in written["aggregate"].unsolved.itertuples():
+        print(f"no solver reached {'success' if u.criterion == 'success' else 'f <= ' + u.criterion} on {u.problem} "
+              "in any run")
+    print(f"aggregated report: {written['report']} ({len(written['figures'])} figure files, CSV tables beside it)")
     missing = tables["expected"] - tables["records"]
     if missing or tables["other"] or tables["unreadable"]:
         print(f"{tables['records']} of {tables['expected']} runs of the suite are stored"
@@ -358,7 +365,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("report", help="(re)build the tables of a sweep folder from its records",
-                       description="Rebuild summary, pairwise and convergence tables from the stored records.")
+                       description="Rebuild summary, pairwise and convergence tables from the stored records, and "
+                                   "the aggregated suite report in DIR/aggregate/ (ERT with bootstrap intervals, "
+                                   "success rates, ranks, Friedman test, CD diagrams, runtime ECDFs, heatmap, "
+                                   "REPORT.md).")
     p.add_argument("folder", metavar="DIR")
     p.set_defaults(func=cmd_report)
 

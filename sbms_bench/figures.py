@@ -4,6 +4,11 @@
 QGA (paper Fig. 5-6), an ECDF of runtimes to targets for all solvers, box plots
 of the final objective, the best solution's time series (Fig. 7-11) and a 3-D
 drawing of the manipulator at the initial and final configurations.
+
+``draw_aggregate(agg, out)`` draws the suite-level figures of an
+``aggregate.Aggregate`` (written by ``sbms-bench report``): per scope the
+runtime ECDF over (run, target) pairs and the critical-difference diagram, and
+the heatmap of which solver wins where.
 """
 
 from __future__ import annotations
@@ -29,8 +34,8 @@ def _save(fig, out: Path, name: str) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / f"{name}.png", out / f"{name}.pdf"]
     fig.tight_layout()
-    for p in paths:
-        fig.savefig(p)
+    for p in paths:  # no creation date in the PDF: the same figure is the same bytes
+        fig.savefig(p, metadata={"CreationDate": None} if p.suffix == ".pdf" else None)
     plt.close(fig)
     return paths
 
@@ -272,4 +277,132 @@ def draw_all(folder: str | Path, log=print) -> list[Path]:
             sub = out if not suffix else out / _safe(label)
             paths += solution_figures(problem, np.asarray(best["x"]), sub,
                                       f"best run ({best['solver']['label']}, f = {best['fun']:.4g})")
+    return paths
+
+
+# -- aggregated figures of a suite (sbms_bench.aggregate; drawn by `sbms-bench report`) ------------------------
+def aggregated_ecdf_figure(agg, scope, out: Path) -> list[Path]:
+    """Runtime ECDF over every (run, target) pair of a scope, one line per solver;
+    x in evaluations / dimension (COCO), each line ending at the budget."""
+    data = agg.ecdf[agg.ecdf["scope"] == scope.name]
+    heat = agg.heatmap[agg.heatmap["scope"] == scope.name].set_index("solver")
+    if heat.empty:
+        return []
+    dims = agg.groups.set_index("problem").loc[list(scope.problems), "dim"].astype(float)
+    end = agg.budget / float(dims.min())
+    start = 1.0 / float(dims.max())
+    fig, ax = plt.subplots(figsize=(6.0, 3.8))
+    for solver in agg.solvers:
+        if solver not in heat.index:
+            continue
+        part = data[data["solver"] == solver]
+        x = np.r_[start, part["evaluations_per_dim"].to_numpy(float), end]
+        y = np.r_[0.0, part["fraction"].to_numpy(float), heat.loc[solver, "fraction_reached"]]
+        ax.step(x, y, where="post", label=f"{solver} ({heat.loc[solver, 'fraction_reached']:.2f})")
+    ax.set_xscale("log")
+    ax.set_xlim(start, end)
+    ax.set_ylim(0, 1)
+    what = "f − f*" if scope.planted else "f (f* unknown)"
+    ax.set_xlabel("objective evaluations / dimension")
+    ax.set_ylabel("fraction of (run, target) pairs")
+    ax.set_title(f"{scope.title}\n{len(agg.ecdf_targets)} targets {what} from {max(agg.ecdf_targets):g} to "
+                 f"{min(agg.ecdf_targets):g}", fontsize=9)
+    ax.legend(fontsize=7, ncol=2, loc="upper left")
+    return _save(fig, out, f"ecdf_{_safe(scope.name)}")
+
+
+def cd_diagram(ranks: dict[str, float], cd: float, out: Path, name: str, title: str = "") -> list[Path]:
+    """Critical-difference diagram (Demšar 2006): the solvers' average ranks on an
+    axis (1 = best, on the left), each solver's name joined to its rank by a line,
+    and thick bars joining the solvers whose ranks differ by at most the CD."""
+    from .aggregate import cliques
+
+    k = len(ranks)
+    names = sorted(ranks, key=lambda s: (ranks[s], s))
+    groups = cliques(ranks, cd)
+    half = (k + 1) // 2
+    rows = max(half, k - half)
+    top = -0.35 - 0.22 * len(groups)  # the first row of names
+    bottom = top - 0.35 * (rows - 1) - 0.3
+    fig, ax = plt.subplots(figsize=(6.5, 0.55 + 0.75 * (1.0 - bottom)))
+    lo, hi = 1, max(k, 2)
+    ax.set_xlim(lo - 1.6, hi + 1.6)
+    ax.set_ylim(bottom, 1.0)
+    ax.axis("off")
+    ax.plot([lo, hi], [0, 0], color="k", lw=1)
+    for r in range(lo, hi + 1):
+        ax.plot([r, r], [0, 0.08], color="k", lw=1)
+        ax.text(r, 0.14, str(r), ha="center", va="bottom", fontsize=8)
+    if np.isfinite(cd):
+        ax.plot([lo, lo + cd], [0.65, 0.65], color="k", lw=1.5)
+        for x in (lo, lo + cd):
+            ax.plot([x, x], [0.6, 0.7], color="k", lw=1)
+        ax.text(lo + cd / 2, 0.73, f"CD = {cd:.3g}", ha="center", va="bottom", fontsize=8)
+    for g, members in enumerate(groups):
+        y = -0.2 - 0.22 * g
+        ax.plot([ranks[members[0]] - 0.04, ranks[members[-1]] + 0.04], [y, y], color="k", lw=3,
+                solid_capstyle="round")
+    for i, s in enumerate(names):
+        left = i < half
+        y = top - 0.35 * (i if left else k - 1 - i)
+        x_text = lo - 0.3 if left else hi + 0.3
+        ax.plot([ranks[s], ranks[s], x_text], [0, y, y], color="0.3", lw=0.8)
+        ax.text(x_text + (-0.05 if left else 0.05), y, f"{s} ({ranks[s]:.2f})", ha="right" if left else "left",
+                va="center", fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=9)
+    return _save(fig, out, name)
+
+
+def aggregated_cd_figure(agg, scope, out: Path) -> list[Path]:
+    """The scope's CD diagram, drawn where Friedman's test applies."""
+    f = agg.friedman.set_index("scope").loc[scope.name]
+    if f["note"]:
+        return []
+    part = agg.mean_ranks[agg.mean_ranks["scope"] == scope.name]
+    ranks = dict(zip(part["solver"], part["mean_rank"].astype(float)))
+    title = (f"{scope.name}: mean ranks over {int(f['instances'])} instances\n"
+             f"Friedman p = {f['p']:.3g}; Nemenyi CD at α = {agg.alpha:g}")
+    return cd_diagram(ranks, float(f["cd"]), out, f"cd_{_safe(scope.name)}", title)
+
+
+def heatmap_figure(agg, out: Path) -> list[Path]:
+    """Solvers x scopes, the fraction of (run, target) pairs reached at the budget;
+    the best value of each column is framed."""
+    table = agg.heatmap.pivot(index="solver", columns="scope", values="fraction_reached")
+    scopes = [s for s in agg.scopes if s.name in table.columns]
+    solvers = [s for s in agg.solvers if s in table.index]
+    if not scopes or not solvers:
+        return []
+    values = table.loc[solvers, [s.name for s in scopes]].to_numpy(float)
+    fig, ax = plt.subplots(figsize=(max(4.5, 2.8 + 0.6 * len(scopes)), 2.2 + 0.3 * len(solvers)))
+    ax.grid(False)
+    image = ax.imshow(values, vmin=0.0, vmax=1.0, cmap="viridis", aspect="auto")
+    for i in range(values.shape[0]):
+        for j in range(values.shape[1]):
+            v = values[i, j]
+            if np.isfinite(v):
+                ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=7, color="w" if v < 0.6 else "k")
+    for j in range(values.shape[1]):
+        col = values[:, j]
+        if np.isfinite(col).any():
+            for i in np.flatnonzero(col == np.nanmax(col)):
+                ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="r", lw=1.5))
+    ax.set_xticks(range(len(scopes)), [s.name if s.planted else f"{s.name}*" for s in scopes], rotation=40,
+                  ha="right", fontsize=7)
+    ax.set_yticks(range(len(solvers)), solvers, fontsize=8)
+    fig.colorbar(image, ax=ax, label="fraction reached")
+    ax.set_title("which solver wins where: fraction of (run, target)\npairs reached at the budget "
+                 "(framed: best per column)", fontsize=8)
+    return _save(fig, out, "heatmap")
+
+
+def draw_aggregate(agg, out: Path) -> list[Path]:
+    """Every aggregated figure: per scope the runtime ECDF and (where Friedman's test
+    applies) the CD diagram, and the heatmap over all scopes."""
+    paths: list[Path] = []
+    for scope in agg.scopes:
+        paths += aggregated_ecdf_figure(agg, scope, out)
+        paths += aggregated_cd_figure(agg, scope, out)
+    paths += heatmap_figure(agg, out)
     return paths

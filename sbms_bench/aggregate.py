@@ -23,6 +23,7 @@ From the stored records of a sweep (docs/analysis.md, "Aggregated results"):
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -180,12 +181,21 @@ def ert_interval(boot_cost: np.ndarray, boot_hit: np.ndarray, alpha: float = ALP
             np.quantile(values, 1 - alpha / 2, axis=0, method="higher"))
 
 
+@functools.lru_cache
+def _z(alpha: float) -> float:
+    return float(stats.norm.ppf(1 - alpha / 2))
+
+
 def wilson(successes: int, runs: int, alpha: float = ALPHA) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (scipy.stats.binomtest)."""
+    """Wilson score interval of a binomial proportion (the closed form of
+    ``scipy.stats.binomtest(k, n).proportion_ci(method="wilson")``, without its p-value)."""
     if runs == 0:
         return math.nan, math.nan
-    ci = stats.binomtest(int(successes), int(runs)).proportion_ci(confidence_level=1 - alpha, method="wilson")
-    return float(ci.low), float(ci.high)
+    z = _z(alpha)
+    p, n = successes / runs, runs
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def critical_difference(k: int, n: int, alpha: float = ALPHA) -> float:
@@ -226,6 +236,17 @@ def cliques(ranks: dict[str, float], cd: float) -> list[list[str]]:
     return out
 
 
+def ecdf_grid(min_dim: int, max_dim: int, budget: int, per_decade: int = 20) -> np.ndarray:
+    """Evaluations / dimension at which ecdf.csv samples the ECDFs: ``per_decade``
+    log-spaced values from the decade below 1 / max_dim up to budget / min_dim, which
+    is included (the ECDF there is the fraction reached at the budget)."""
+    lo = math.floor(per_decade * math.log10(1.0 / max_dim))
+    top = budget / min_dim
+    hi = math.ceil(per_decade * math.log10(top))
+    grid = 10.0 ** (np.arange(lo, hi + 1) / per_decade)
+    return np.r_[grid[grid < top], top]
+
+
 def _fmt_target(t: float) -> str:
     return f"{t:g}"
 
@@ -247,10 +268,11 @@ class Aggregate:
     ranks: pd.DataFrame  # per (problem, solver)
     mean_ranks: pd.DataFrame  # per (scope, solver)
     friedman: pd.DataFrame  # per scope
-    ecdf: pd.DataFrame  # step points per (scope, solver)
+    ecdf: pd.DataFrame  # per (scope, solver) on the common grid of evaluations / dimension (ecdf_grid)
     heatmap: pd.DataFrame  # per (scope, solver): fraction of (run, target) pairs reached at the budget
     best: pd.DataFrame  # per scope
     unsolved: pd.DataFrame  # per problem no run of any solver solved
+    ecdf_steps: dict  # (scope, solver) -> (x, fraction): the exact steps of the ECDF
     alpha: float = ALPHA
     boot: int = BOOTSTRAP
 
@@ -276,8 +298,9 @@ def aggregate(records: list[dict], targets=None, *, name: str = "", boot: int = 
     first = {}
     for r in records:
         first.setdefault(r["problem"]["label"], r["problem"])
-    planning = {p: any(rec.ok(r) and r.get("final") for r in records if r["problem"]["label"] == p)
-                for p in problems}
+    planning = dict.fromkeys(problems, False)  # some finished run has a final plan
+    for r in records:
+        planning[r["problem"]["label"]] |= bool(rec.ok(r) and r.get("final"))
     groups = pd.DataFrame([classify(first[p]) | {"planning": planning[p]} for p in problems])
     scopes = scopes_of(groups)
     cells = _cells(records, targets, ecdf_targets, planning)
@@ -360,8 +383,11 @@ def aggregate(records: list[dict], targets=None, *, name: str = "", boot: int = 
                       for s, m in zip(present, mean)]
     mean_ranks, friedman_table = pd.DataFrame(mean_rows), pd.DataFrame(friedman_rows)
 
-    # runtime ECDFs and the heatmap value
-    ecdf_rows, heat_rows = [], []
+    # runtime ECDFs (exact steps, and on a common grid for the CSV) and the heatmap value
+    budget = max(int(r["budget"]) for r in records)
+    dims = [c.dim for c in cells.values()]
+    grid = ecdf_grid(min(dims), max(dims), budget)
+    steps, ecdf_frames, heat_rows = {}, [], []
     for sc in scopes:
         for s in solvers:
             cs = [cells[p, s] for p in sc.problems if (p, s) in cells]
@@ -371,11 +397,13 @@ def aggregate(records: list[dict], targets=None, *, name: str = "", boot: int = 
             pairs = len(x)
             reached = np.sort(x[~np.isnan(x)])
             values, counts = np.unique(reached, return_counts=True)
-            ecdf_rows += [{"scope": sc.name, "solver": s, "evaluations_per_dim": float(v), "fraction": float(f),
-                           "pairs": pairs} for v, f in zip(values, np.cumsum(counts) / pairs)]
+            steps[sc.name, s] = (values, np.cumsum(counts) / pairs)
+            ecdf_frames.append(pd.DataFrame({"scope": sc.name, "solver": s, "evaluations_per_dim": grid,
+                                             "fraction": np.searchsorted(reached, grid, side="right") / pairs,
+                                             "pairs": pairs}))
             heat_rows.append({"scope": sc.name, "solver": s, "pairs": pairs, "reached": len(reached),
                               "fraction_reached": len(reached) / pairs})
-    ecdf = pd.DataFrame(ecdf_rows, columns=["scope", "solver", "evaluations_per_dim", "fraction", "pairs"])
+    ecdf = pd.concat(ecdf_frames, ignore_index=True)
     heatmap = pd.DataFrame(heat_rows)
 
     # problems that no solver solved
@@ -391,9 +419,9 @@ def aggregate(records: list[dict], targets=None, *, name: str = "", boot: int = 
                          "best_final": float(min(c.final.min() for c in cs))})
     unsolved = pd.DataFrame(rows, columns=["problem", "runs", "criterion", "best_final"])
 
-    agg = Aggregate(name, solvers, targets, ecdf_targets, max(int(r["budget"]) for r in records), scopes, groups,
-                    ert, ert_groups, success, success_groups, ranks, mean_ranks, friedman_table, ecdf, heatmap,
-                    pd.DataFrame(), unsolved, alpha, boot)
+    agg = Aggregate(name, solvers, targets, ecdf_targets, budget, scopes, groups, ert, ert_groups, success,
+                    success_groups, ranks, mean_ranks, friedman_table, ecdf, heatmap, pd.DataFrame(), unsolved,
+                    steps, alpha, boot)
     agg.best = _best(agg, ranks_of_scope)
     return agg
 
@@ -418,7 +446,7 @@ def _best(agg: Aggregate, ranks_of_scope: dict[str, dict[str, float]]) -> pd.Dat
 
         order = sorted(ranks, key=lambda s: (ranks[s] if not math.isnan(ranks[s]) else math.inf, -success_of(s),
                                              ert_of(s), s))
-        if not order:
+        if not order or all(math.isnan(ranks[s]) for s in order):  # no instance where every solver ran
             continue
         f = fried.loc[sc.name]
         best = order[0]

@@ -284,7 +284,6 @@ def draw_all(folder: str | Path, log=print) -> list[Path]:
 def aggregated_ecdf_figure(agg, scope, out: Path) -> list[Path]:
     """Runtime ECDF over every (run, target) pair of a scope, one line per solver;
     x in evaluations / dimension (COCO), each line ending at the budget."""
-    data = agg.ecdf[agg.ecdf["scope"] == scope.name]
     heat = agg.heatmap[agg.heatmap["scope"] == scope.name].set_index("solver")
     if heat.empty:
         return []
@@ -295,9 +294,9 @@ def aggregated_ecdf_figure(agg, scope, out: Path) -> list[Path]:
     for solver in agg.solvers:
         if solver not in heat.index:
             continue
-        part = data[data["solver"] == solver]
-        x = np.r_[start, part["evaluations_per_dim"].to_numpy(float), end]
-        y = np.r_[0.0, part["fraction"].to_numpy(float), heat.loc[solver, "fraction_reached"]]
+        steps_x, steps_y = agg.ecdf_steps[scope.name, solver]
+        x = np.r_[start, steps_x, end]
+        y = np.r_[0.0, steps_y, heat.loc[solver, "fraction_reached"]]
         ax.step(x, y, where="post", label=f"{solver} ({heat.loc[solver, 'fraction_reached']:.2f})")
     ax.set_xscale("log")
     ax.set_xlim(start, end)

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats
 
 from sbms_bench import aggregate as agg_mod
 from sbms_bench import analysis, records
@@ -122,6 +123,8 @@ def test_success_rate_has_a_wilson_interval():
     assert row["successes"] == 1 and row["runs"] == 3 and row["success_rate"] == pytest.approx(1 / 3)
     lo, hi = agg_mod.wilson(1, 3)
     assert (row["success_low"], row["success_high"]) == (lo, hi) and lo < 1 / 3 < hi
+    ci = stats.binomtest(1, 3).proportion_ci(method="wilson")
+    assert (lo, hi) == pytest.approx((ci.low, ci.high), rel=1e-12)
     z = 1.959963984540054  # Wilson's formula by hand
     centre, half = (1 / 3 + z * z / 6) / (1 + z * z / 3), z / (1 + z * z / 3) * math.sqrt(2 / 27 + z * z / 36)
     assert lo == pytest.approx(centre - half, rel=1e-9) and hi == pytest.approx(centre + half, rel=1e-9)
@@ -198,14 +201,18 @@ def test_ecdf_is_monotone_and_ends_at_the_fraction_reached():
     recs = three_runs() + three_runs(series(2)) + [record(series(2), "a", 3, [], status="failed")]
     targets = [1.0, 1e-2, 1e-3, 1e-9]
     a = aggregate(recs, targets)
-    e = a.ecdf[a.ecdf["solver"] == "a"]
-    assert (np.diff(e["evaluations_per_dim"]) > 0).all() and (np.diff(e["fraction"]) > 0).all()
-    # per instance, (run, target) pairs reached: run 0 three, run 1 one (1), run 2 two (1, 1e-2)
-    assert e["pairs"].iloc[0] == 7 * 4
-    assert e["fraction"].iloc[-1] == pytest.approx(12 / 28)
+    x, y = a.ecdf_steps["reorient/sine-polynomial-d6", "a"]
+    assert (np.diff(x) > 0).all() and (np.diff(y) > 0).all()
+    assert x[0] == pytest.approx(100 / 6)  # x = evaluations / dimension: the first hits are at 100 evaluations
+    # per instance, (run, target) pairs reached: run 0 three (1, 1e-2, 1e-3), run 1 one (1), run 2 two (1, 1e-2)
+    assert y[-1] == pytest.approx(12 / 28)
     heat = a.heatmap.set_index("solver").loc["a"]
-    assert heat["fraction_reached"] == e["fraction"].iloc[-1] and heat["reached"] == 12
-    assert e["evaluations_per_dim"].iloc[0] == pytest.approx(100 / 6)  # x = evaluations / dimension
+    assert heat["fraction_reached"] == y[-1] and heat["reached"] == 12 and heat["pairs"] == 7 * 4
+    grid = a.ecdf[a.ecdf["solver"] == "a"]  # the CSV's samples of the same function
+    assert (np.diff(grid["evaluations_per_dim"]) > 0).all() and (np.diff(grid["fraction"]) >= 0).all()
+    assert grid["evaluations_per_dim"].iloc[-1] == pytest.approx(1000 / 6) and grid["fraction"].iloc[-1] == y[-1]
+    for gx, gy in zip(grid["evaluations_per_dim"], grid["fraction"]):
+        assert gy == (y[np.searchsorted(x, gx, side="right") - 1] if gx >= x[0] else 0.0)
 
 
 # ---------------------------------------------------------------------------- scopes

@@ -291,8 +291,8 @@ def aggregate(records: list[dict], targets=None, *, name: str = "", boot: int = 
     """Every aggregated table of a sweep's records (in suite order)."""
     if not records:
         raise ValueError("no records to aggregate")
-    targets = tuple(sorted({float(t) for t in targets}, reverse=True)) if targets else DEFAULT_TARGETS
-    ecdf_targets = targets if targets != DEFAULT_TARGETS else ECDF_TARGETS
+    targets = tuple(sorted({float(t) for t in targets}, reverse=True)) if targets else None
+    targets, ecdf_targets = (targets, targets) if targets else (DEFAULT_TARGETS, ECDF_TARGETS)
     problems = list(dict.fromkeys(r["problem"]["label"] for r in records))
     solvers = list(dict.fromkeys(r["solver"]["label"] for r in records))
     first = {}
@@ -304,6 +304,7 @@ def aggregate(records: list[dict], targets=None, *, name: str = "", boot: int = 
     groups = pd.DataFrame([classify(first[p]) | {"planning": planning[p]} for p in problems])
     scopes = scopes_of(groups)
     cells = _cells(records, targets, ecdf_targets, planning)
+    groups["dim"] = groups["problem"].map({c.problem: c.dim for c in cells.values()})  # also where unrecorded
     for cell in cells.values():
         _bootstrap(cell, boot, seed)
     labels = [_fmt_target(t) for t in targets]

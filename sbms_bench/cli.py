@@ -180,7 +180,8 @@ def cmd_report(args) -> int:
     print(analysis_summary(tables))
     written = write_aggregate(args.folder, tables["sweep"])
     for b in written["aggregate"].best.itertuples():
-        print(f"best on {b.scope}: {b.best} (mean rank {b.mean_rank:.2f} over {b.instances} instances)")
+        print(f"best on {b.scope}: {b.best} (mean rank {b.mean_rank:.2f} over {b.instances} "
+              f"instance{'s' if b.instances != 1 else ''})")
     for u in written["aggregate"].unsolved.itertuples():
         print(f"no solver reached {'success' if u.criterion == 'success' else 'f <= ' + u.criterion} on {u.problem} "
               "in any run")

@@ -125,10 +125,15 @@ def aggregate_markdown(agg, sweep: Sweep, figures: set[str]) -> str:
                "docs/analysis.md (\"Aggregated results\"). Intervals are 95 %: ERT by a percentile bootstrap over "
                f"runs ({agg.boot} resamples, seeded, stratified by instance), success rates by Wilson's score "
                "interval. Failed runs count as runs that reached nothing.", "",
-             f"- Planted instances (f* = 0): {len(planted)} in {planted['scope'].nunique()} group(s) (task, "
-             f"trajectory family, dimension). Targets for ERT: f − f* ≤ {', '.join(f'{t:g}' for t in agg.targets)}"
-             f" and the task's tolerances (`{SUCCESS}`); the ECDFs use {len(agg.ecdf_targets)} targets from "
-             f"{max(agg.ecdf_targets):g} to {min(agg.ecdf_targets):g}."]
+             f"- Targets for ERT: f − f* ≤ {', '.join(f'{t:g}' for t in agg.targets)}"
+             + (f" and the task's tolerances (`{SUCCESS}`)" if agg.groups["planning"].any() else "")
+             + f"; the ECDFs use {len(agg.ecdf_targets)} targets from {max(agg.ecdf_targets):g} to "
+               f"{min(agg.ecdf_targets):g}."]
+    if len(planted):
+        n = planted["scope"].nunique()
+        lines.append(f"- Planted instances (f* = 0): {len(planted)} in {n} group{'s' if n > 1 else ''} (task, "
+                     "trajectory family, dimension)" + (", and all of them together as `all`" if n > 1 else "")
+                     + ".")
     if len(others):
         lines.append("- Not planted (f* unknown: " + ", ".join(f"`{p}`" for p in others["problem"])
                      + "): each is a scope of its own, in no group and not in `all`; its targets are plain "

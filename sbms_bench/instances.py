@@ -16,9 +16,25 @@ robot share (phi_0, t_f, bounds, weights, tolerances, integration) and the
 witness distribution (``[instances]``: the difficulty knobs). docs/suite.md
 describes the distribution.
 
-``reach-undisturbed`` cannot be planted this way (the base's net rotation is a
-property of the joint path; no choice of q0 makes it the identity); it needs a
-projection of the witness and is not offered yet.
+``reach-undisturbed`` (the base must end where it started, q_d = q_0) needs more:
+the base's net rotation is a property of the joint path (q_f = q_0 Delta(path)),
+so no choice of q_0 makes a drawn path's rotation the identity. Its witness is
+drawn in the same way (the path scale from the template's ``reach_scale``) and
+then projected onto {x : q_f(x) = q_0} (:mod:`sbms_bench.projection`:
+minimum-norm Gauss-Newton on the rotation vector of q_0^-1 q_f, until it stops
+falling, at 1e-17 to 4e-15 rad). The projection moves the free final
+configuration phi_f and keeps the drawn path variables: moving those too let
+Gauss-Newton trade a small change of the sine-polynomial's b_7 for a path that
+swings the base round (a 8 deg peak deviation became 104 deg) where moving
+phi_f keeps the drawn path's character. A draw whose projection does not
+converge, leaves the box's interior or breaks a limit is redrawn like any other.
+The end-effector target(s) and phi_d are read off the projected witness's final
+state; q_d = q_0. The base's peak deviation along the path is never scored
+(K_dev; a template that gives it is an error): every witness moves the base on
+its way, so a K_dev term would make f(witness) > 0. A template may limit it
+instead: ``reach_max_deviation_deg`` becomes ``[limits]
+max_attitude_deviation_deg`` of every reach-undisturbed instance, and the
+witness holds it, so that "undisturbed" also means "not far along the way".
 """
 
 from __future__ import annotations
@@ -35,7 +51,7 @@ from .problem_file import ProblemFileError, planning_from_dict, read_toml
 
 PREFIX = "sbms:"
 NAME = re.compile(r"^sbms:(?P<robot>[\w.-]+)/(?P<task>[\w-]+)/(?P<family>[\w-]+)-d(?P<dim>\d+)/i(?P<k>\d+)$")
-PLANTABLE = ("reorient", "reorient-free", "reorient-and-return")
+PLANTABLE = ("reorient", "reorient-free", "reorient-and-return", "reach-undisturbed")
 DRAWS = 400  # witnesses tried before an instance is declared impossible (none has needed more than ~40)
 # instance 0 of the paper's robot, task and family at the paper's dimension is the paper's own set-up
 PAPER = {"sbms:chen-zhou-2017/reorient/sine-polynomial-d12/i0": "paper-6dof"}
@@ -87,8 +103,7 @@ def parse(name: str) -> InstanceName:
     if parts.task not in kinds():
         raise InstanceError(f"{name!r}: unknown task {parts.task!r}; known: {list(kinds())}")
     if parts.task not in PLANTABLE:
-        raise InstanceError(f"{name!r}: task {parts.task!r} cannot be planted yet (its optimum needs a projection); "
-                            f"plantable: {list(PLANTABLE)}")
+        raise InstanceError(f"{name!r}: task {parts.task!r} cannot be planted; plantable: {list(PLANTABLE)}")
     if parts.family not in families():
         raise InstanceError(f"{name!r}: unknown trajectory family {parts.family!r}; known: {list(families())}")
     return parts
@@ -106,6 +121,15 @@ def _template(parts: InstanceName) -> tuple[dict, dict, Path]:
             raise InstanceError(f"{parts.text}: {parts.robot} has no reorient-and-return instances (its template "
                                 f"{path.name} gives no return_scale / return_rotation_deg; see the comment there)")
         knobs = {**knobs, "scale": knobs["return_scale"], "rotation_deg": knobs["return_rotation_deg"]}
+    if parts.task == "reach-undisturbed":  # the base back at q0: projected witnesses (module docstring)
+        if "reach_scale" not in knobs:
+            raise InstanceError(f"{parts.text}: {parts.robot} has no reach-undisturbed instances (its template "
+                                f"{path.name} gives no reach_scale; see the comment there)")
+        knobs = {**knobs, "scale": knobs["reach_scale"]}
+        if "reach_max_deviation_deg" in knobs:
+            limits = data.setdefault("limits", {})
+            limit = float(knobs["reach_max_deviation_deg"])
+            limits["max_attitude_deviation_deg"] = min(limit, float(limits.get("max_attitude_deviation_deg", limit)))
     return data, knobs, path
 
 
@@ -144,8 +168,10 @@ def _spec(data: dict, path: Path, options: dict):
 def planted(name: str, **options):
     """The PlanningSpec of an instance, its ``witness`` and ``planting`` (the draw
     count, the path scale, the witness's net base rotation and largest
-    end-effector displacement) set; ``options`` as for problem files."""
+    end-effector displacement; for reach-undisturbed also the projection's
+    residuals and the base's peak deviation) set; ``options`` as for problem files."""
     from .planning import PlanningProblem
+    from .projection import project
     from .quaternion import angle_between
 
     parts = parse(name)
@@ -154,6 +180,11 @@ def planted(name: str, **options):
     data["name"] = parts.text
     data["description"] = f"planted instance {parts.k} of {parts.series} (witness optimum f* = 0)"
     task = data.setdefault("task", {})
+    closed, reach = parts.task == "reorient-and-return", parts.task == "reach-undisturbed"
+    if reach and ("K_dev" in data.get("objective", {}) or "K_dev" in options):
+        raise InstanceError(f"{parts.text}: a planted instance cannot score the peak attitude deviation (K_dev): "
+                            f"every witness moves the base on its way, so f(witness) > 0; the template limits it "
+                            f"instead (instances.reach_max_deviation_deg)")
     lo_scale, hi_scale = (float(v) for v in knobs["scale"])
     spread = math.radians(float(knobs["final_spread_deg"]))
     rot_lo, rot_hi = (float(v) for v in knobs["rotation_deg"])
@@ -163,13 +194,19 @@ def planted(name: str, **options):
     min_ee = 2.0 * float(success.get("ee_tolerance", 0.05))
     # the probe: the instance without targets (phi_d = phi_0, q_d = q_0), numpy back end so that
     # the targets do not depend on the machine's SIMD width or on numba
-    probe_data = {**data, "task": {**task, "qd": task.get("q0", [1.0, 0.0, 0.0, 0.0])}}
-    probe_data["task"].update({"phid_deg": list(task["phi0_deg"]), "ee_displacement": _zeros(data, path)})
-    if parts.task == "reorient-and-return":
+    probe_data = {**data, "task": {**task, "phid_deg": list(task["phi0_deg"]), "ee_displacement": _zeros(data, path)}}
+    if not reach:  # reach-undisturbed ends at q0 by definition (its file may not give qd)
+        probe_data["task"]["qd"] = task.get("q0", [1.0, 0.0, 0.0, 0.0])
+    if closed:
         probe_data["task"].pop("phid_deg")
         probe_data["task"].pop("ee_displacement")
     probe = PlanningProblem(_spec(probe_data, path, options), backend="numpy")
     spec0, robot = probe.spec, probe.robot
+    coarse = None
+    if reach:  # the projection's Jacobian at a quarter of the steps (no doubling): 4x cheaper, as good a direction
+        steps = max(1, spec0.steps // 4)
+        coarse = PlanningProblem(_spec(probe_data, path, {**options, "steps": steps, "max_steps": steps}),
+                                 backend="numpy")
     rng = np.random.default_rng(_seed(parts))
     lo, hi = probe.lower, probe.upper
     mid, half = (lo + hi) / 2, (hi - lo) / 2
@@ -177,32 +214,49 @@ def planted(name: str, **options):
         scale = math.exp(rng.uniform(math.log(lo_scale), math.log(hi_scale)))
         x = mid[:probe.dim_path] + scale * half[:probe.dim_path] * rng.uniform(-1.0, 1.0, probe.dim_path)
         phif = spec0.phi0.copy()
-        if parts.task != "reorient-and-return":
+        if not closed:
             margin = 0.05 * (robot.upper - robot.lower)
             phif = np.clip(spec0.phi0 + rng.uniform(-spread, spread, robot.n), robot.lower + margin,
                            robot.upper - margin)
         witness_problem = _with_final(probe, data, path, options, parts, phif)
         wx = np.r_[x, phif] if witness_problem.free else x
+        projection = None
+        if reach:  # onto q_f = q0: the path variables and the final configuration move together
+            
+            projection = project(probe, wx, variables=range(probe.dim_path, probe.dim), jacobian_problem=coarse)
+            if not projection.converged:
+                continue
+            wx = projection.x
+            phif = wx[probe.dim_path:]
         full = witness_problem.evaluate_full(wx[None, :])
         rotation = float(np.degrees(angle_between(full["quaternion"], spec0.q0))[0])
         moved = float(np.linalg.norm((full["ee"][0] - probe.ee_initial).reshape(-1, 3), axis=1).min())
-        if not (rot_lo <= rotation <= rot_hi) or not bool(full["feasible"][0]):
+        if not bool(full["feasible"][0]) or (not reach and not (rot_lo <= rotation <= rot_hi)):
             continue
-        if parts.task != "reorient-and-return" and moved < min_ee:
+        if not closed and moved < min_ee:
             continue
         q = full["quaternion"][0]
         final = dict(data)
         final["task"] = dict(task)
-        final["task"]["qd"] = [float(v) for v in q]
-        if parts.task != "reorient-and-return":
+        if not reach:
+            final["task"]["qd"] = [float(v) for v in q]
+        if not closed:
             final["task"]["phid"] = [float(v) for v in phif]
             final["task"]["ee_target"] = _points(full["ee"][0], robot.n_ee)
         spec = _spec(final, path, options)
-        planting = {"draws": draw + 1, "scale": scale, "rotation_deg": rotation, "rotation_range_deg": [rot_lo, rot_hi],
+        planting = {"draws": draw + 1, "scale": scale, "rotation_deg": rotation,
                     "ee_displacement_m": float(np.linalg.norm((full["ee"][0] - probe.ee_initial).reshape(-1, 3),
                                                               axis=1).max())}
+        if reach:
+            planting.update(
+                rotation_range_deg=[0.0, 0.0], drawn_rotation_deg=math.degrees(projection.residuals[0]),
+                projection_iterations=projection.iterations, projection_residuals_rad=list(projection.residuals),
+                peak_deviation_deg=float(full["attitude_excursion_deg"][0]))
+        else:
+            planting["rotation_range_deg"] = [rot_lo, rot_hi]
         return replace(spec, witness=wx, planting=planting)
-    raise InstanceError(f"{name}: no witness within the template's rotation range and limits in {DRAWS} draws")
+    what = "converging projection" if reach else "rotation range"
+    raise InstanceError(f"{name}: no witness within the template's {what} and limits in {DRAWS} draws")
 
 
 def _zeros(data: dict, path: Path):

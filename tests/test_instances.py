@@ -20,8 +20,10 @@ from sbms_bench.quaternion import angle_between
 NAMES = [
     "sbms:planar-3r/reorient/sine-polynomial-d6/i1",
     "sbms:planar-3r/reorient-and-return/quintic-basis-d6/i1",
+    "sbms:planar-3r/reach-undisturbed/sine-polynomial-d9/i1",
     "sbms:chen-zhou-2017/reorient/sine-polynomial-d12/i1",
     "sbms:chen-zhou-2017/reorient/quintic-basis-d24/i3",
+    "sbms:chen-zhou-2017/reach-undisturbed/quintic-basis-d18/i2",
     "sbms:chen-zhou-2017-light-base/reorient-free/quintic-basis-d18/i1",
     "sbms:spart-iiwa-7dof/reorient/sine-polynomial-d14/i1",
     "sbms:dual-arm-spart-2iiwa/reorient-free/sine-polynomial-d42/i2",
@@ -51,12 +53,23 @@ def test_the_witness_is_a_planted_optimum(name):
     assert full["attitude_error_deg"][0] < 1e-9
     if problem.ee_target is not None:
         assert full["ee_error"][0] < 1e-9
-    # a real target: the witness turns the base within the template's range, by at least twice the
-    # attitude tolerance (doing nothing does not succeed), and f is not flat
     rotation = float(np.degrees(angle_between(problem.spec.qd, problem.spec.q0)))
-    lo, hi = problem.spec.planting["rotation_range_deg"]
-    assert rotation == pytest.approx(problem.spec.planting["rotation_deg"], abs=1e-9)
-    assert lo <= rotation <= hi and lo >= 2 * problem.spec.attitude_tolerance_deg
+    if problem.spec.kind == "reach-undisturbed":  # the base back where it started, the EE moved
+        assert rotation == 0.0 and np.array_equal(problem.spec.qd, problem.spec.q0)
+        net = float(angle_between(full["quaternion"][0], problem.spec.q0))
+        assert net < 1e-12 and problem.spec.planting["rotation_deg"] == pytest.approx(np.degrees(net), abs=1e-15)
+        assert full["attitude_excursion_deg"][0] <= np.degrees(problem.spec.max_attitude_deviation)
+        moved = np.linalg.norm((problem.ee_target - problem.ee_initial).reshape(-1, 3), axis=1)
+        assert moved.min() >= 2 * problem.spec.ee_tolerance
+        # doing nothing (joints held at phi_0) keeps the base but misses the target
+        still = problem.evaluate_full(np.r_[np.zeros(problem.dim_path), problem.spec.phi0])
+        assert still["attitude_error_deg"][0] < 1e-9 and not still["success"][0]
+    else:
+        # a real target: the witness turns the base within the template's range, by at least twice the
+        # attitude tolerance (doing nothing does not succeed), and f is not flat
+        lo, hi = problem.spec.planting["rotation_range_deg"]
+        assert rotation == pytest.approx(problem.spec.planting["rotation_deg"], abs=1e-9)
+        assert lo <= rotation <= hi and lo >= 2 * problem.spec.attitude_tolerance_deg
     if problem.kind.final == "initial":  # the path variables at 0: the joints stay at phi_0
         still = problem.evaluate_full(np.zeros(problem.dim))
         assert not still["success"][0] and still["attitude_error_deg"][0] == pytest.approx(rotation, abs=1e-9)
@@ -64,6 +77,43 @@ def test_the_witness_is_a_planted_optimum(name):
     assert other > 1e-3
     info = problem.info()
     assert info["witness"] == x.tolist() and info["planting"]["draws"] >= 1
+
+
+REACH = [n for n in NAMES if "/reach-undisturbed/" in n]
+
+
+@pytest.mark.parametrize("name", REACH)
+def test_a_reach_undisturbed_witness_is_projected_to_the_initial_attitude(name):
+    problem = get(name)
+    planting = problem.spec.planting
+    residuals = planting["projection_residuals_rad"]
+    # the projection converged: |r| fell at every step, from the drawn rotation to the noise floor
+    assert residuals[0] == pytest.approx(np.radians(planting["drawn_rotation_deg"]), rel=1e-12)
+    assert residuals[0] > np.radians(2 * problem.spec.attitude_tolerance_deg)  # in these two: a real correction
+    assert all(b < a for a, b in zip(residuals, residuals[1:])) and residuals[-1] <= 1e-13
+    assert planting["projection_iterations"] == len(residuals) - 1 <= 40
+    # the template's deviation limit is the instance's, and the witness holds it; no K_dev term
+    assert problem.spec.K_dev is None and problem.limits()["max_attitude_deviation_deg"] == pytest.approx(30.0)
+    assert planting["peak_deviation_deg"] == problem.evaluate_full(problem.witness)["attitude_excursion_deg"][0]
+    # the projection keeps the drawn path and moves the final configuration; phi_d is where it ends
+    assert np.array_equal(problem.phid, problem.witness[problem.dim_path:])
+
+
+def test_the_projection_converges_and_repeats_bit_for_bit():
+    from sbms_bench.projection import project, rotation_vectors
+
+    problem = get("sbms:planar-3r/reach-undisturbed/quintic-basis-d9/i1")
+    x0 = np.r_[0.05 * problem.upper[:problem.dim_path], problem.spec.phi0 + np.radians([10.0, -10.0, 10.0])]
+    first = project(problem, x0, variables=range(problem.dim_path, problem.dim))
+    again = project(problem, x0, variables=range(problem.dim_path, problem.dim))
+    assert first.converged and first.residuals[-1] <= 1e-13 and first.iterations <= 20
+    assert first.x.tobytes() == again.x.tobytes() and first.residuals == again.residuals
+    assert np.array_equal(first.x[:problem.dim_path], x0[:problem.dim_path])  # only the chosen variables move
+    r = rotation_vectors(problem.final_attitude(first.x), problem.spec.q0)[0]
+    assert np.linalg.norm(r) == first.residuals[-1]
+    # the rotation vector: angle and axis of q0^-1 q, the short way round
+    q = np.array([[np.cos(0.3), 0.0, 0.0, np.sin(0.3)], [-np.cos(0.3), 0.0, 0.0, -np.sin(0.3)]])
+    assert np.allclose(rotation_vectors(q, [1.0, 0.0, 0.0, 0.0]), [[0, 0, 0.6], [0, 0, 0.6]], atol=1e-15)
 
 
 def test_instances_differ_by_number_and_repeat_by_name():
@@ -95,7 +145,7 @@ print(json.dumps(out))
 
 
 def test_targets_are_the_same_bits_under_every_thread_setting():
-    names = NAMES[:4]
+    names = NAMES[:4]  # a reach-undisturbed one among them: its projection too
     base = {k: v for k, v in os.environ.items() if k not in THREADS}
     results = []
     for extra in ({}, {k: "1" for k in THREADS}, {k: "2" for k in THREADS}):
@@ -112,7 +162,8 @@ def test_targets_are_the_same_bits_under_every_thread_setting():
     ("sbms:planar-3r/reorient/sine-polynomial/i1", "an instance name is"),
     ("sbms:no-robot/reorient/sine-polynomial-d6/i1", "robot 'no-robot'"),
     ("sbms:planar-3r/reorientt/sine-polynomial-d6/i1", "unknown task"),
-    ("sbms:planar-3r/reach-undisturbed/sine-polynomial-d9/i1", "cannot be planted yet"),
+    ("sbms:planar-3r/reach-undisturbed/sine-polynomial-d6/i1", "has dimension 9, not 6"),
+    ("sbms:planar-3r/reach-undisturbed/quintic-basis-d7/i1", "is not n m \\+ n"),
     ("sbms:planar-3r/reorient/spline-d6/i1", "unknown trajectory family"),
     ("sbms:planar-3r/reorient/sine-polynomial-d7/i1", "has dimension 6, not 7"),
     ("sbms:planar-3r/reorient/quintic-basis-d7/i1", "is not n m"),
@@ -121,6 +172,22 @@ def test_targets_are_the_same_bits_under_every_thread_setting():
 def test_bad_names_say_what_is_wrong(name, part):
     with pytest.raises(UnknownProblem, match=part):
         get(name)
+
+
+def test_a_reach_undisturbed_instance_says_why_it_cannot_be_made(tmp_path, monkeypatch):
+    import sbms_bench.instances as instances
+    from sbms_bench.problems import problem_dir
+
+    with pytest.raises(UnknownProblem, match="cannot score the peak attitude deviation"):
+        get("sbms:planar-3r/reach-undisturbed/sine-polynomial-d9/i1", K_dev=0.1)
+    text = (problem_dir() / "instances" / "planar-3r.toml").read_text()
+    robot = (problem_dir() / "robots" / "planar-3r.toml").as_posix()
+    text = text.replace('"../robots/planar-3r.toml"', f'"{robot}"')
+    (tmp_path / "no-reach.toml").write_text("\n".join(line for line in text.splitlines()
+                                                      if not line.startswith("reach_scale")))
+    monkeypatch.setattr(instances, "templates", lambda: {"no-reach": tmp_path / "no-reach.toml"})
+    with pytest.raises(UnknownProblem, match="no-reach has no reach-undisturbed instances .*gives no reach_scale"):
+        get("sbms:no-reach/reach-undisturbed/sine-polynomial-d9/i1")
 
 
 # ------------------------------------------------------------------ suite files over instance ranges

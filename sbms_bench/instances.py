@@ -22,7 +22,7 @@ so no choice of q_0 makes a drawn path's rotation the identity. Its witness is
 drawn in the same way (the path scale from the template's ``reach_scale``) and
 then projected onto {x : q_f(x) = q_0} (:mod:`sbms_bench.projection`:
 minimum-norm Gauss-Newton on the rotation vector of q_0^-1 q_f, until it stops
-falling, at 1e-17 to 4e-15 rad). The projection moves the free final
+falling, at most 4e-15 rad measured). The projection moves the free final
 configuration phi_f and keeps the drawn path variables: moving those too let
 Gauss-Newton trade a small change of the sine-polynomial's b_7 for a path that
 swings the base round (a 8 deg peak deviation became 104 deg) where moving
@@ -221,8 +221,7 @@ def planted(name: str, **options):
         witness_problem = _with_final(probe, data, path, options, parts, phif)
         wx = np.r_[x, phif] if witness_problem.free else x
         projection = None
-        if reach:  # onto q_f = q0: the path variables and the final configuration move together
-            
+        if reach:  # onto q_f = q0 by moving phi_f: the drawn path keeps its character (module docstring)
             projection = project(probe, wx, variables=range(probe.dim_path, probe.dim), jacobian_problem=coarse)
             if not projection.converged:
                 continue
@@ -249,7 +248,7 @@ def planted(name: str, **options):
                                                               axis=1).max())}
         if reach:
             planting.update(
-                rotation_range_deg=[0.0, 0.0], drawn_rotation_deg=math.degrees(projection.residuals[0]),
+                drawn_rotation_deg=math.degrees(projection.residuals[0]),
                 projection_iterations=projection.iterations, projection_residuals_rad=list(projection.residuals),
                 peak_deviation_deg=float(full["attitude_excursion_deg"][0]))
         else:

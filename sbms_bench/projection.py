@@ -17,7 +17,7 @@ special case. J = dr/du by forward differences, one batch of k + 1 rows per
 step, optionally on a cheaper integration of the same problem
 (``jacobian_problem``: J only gives the direction; r is always the problem's
 own). The loop ends when |r| stops falling (no halving lowers it) or is 0;
-``converged`` when it ends at |r| <= TOLERANCE (in practice 1e-17 to 4e-15 rad).
+``converged`` when it ends at |r| <= TOLERANCE (at most 4e-15 rad on the shipped instances).
 
 r is evaluated by the problem's own ``evaluate_full`` (its scheme, steps and
 step doubling), one row at a time as a user evaluates the result, so pass a

@@ -145,7 +145,7 @@ print(json.dumps(out))
 
 
 def test_targets_are_the_same_bits_under_every_thread_setting():
-    names = NAMES[:4]  # a reach-undisturbed one among them: its projection too
+    names = list(dict.fromkeys(NAMES[:4] + REACH))  # the reach-undisturbed ones: their projections too
     base = {k: v for k, v in os.environ.items() if k not in THREADS}
     results = []
     for extra in ({}, {k: "1" for k in THREADS}, {k: "2" for k in THREADS}):

@@ -270,8 +270,9 @@ def test_the_shipped_suites_resolve_and_problems_lists_their_series(capsys):
     for suite in ("sbms.toml", "sbms-quick.toml"):
         data = tomllib.loads((problem_dir() / "suites" / suite).read_text())
         for entry in data["problems"]:
-            if suite == "sbms.toml":
+            if suite == "sbms.toml":  # its instances: test_every_shipped_instance_is_a_planted_optimum
                 assert f"  {entry['name']} " in out
+                continue
             for dim in entry["dims"]:  # the first instance of every (series, dimension) plants
                 problem = get(f"{entry['name']}-d{dim}/i1")
                 assert problem.dim == dim and problem.evaluate(problem.witness)[0] <= 1e-9
@@ -300,3 +301,25 @@ def test_ioh_export_makes_one_function_per_series_with_instances_and_dimensions(
     assert len(second) == 6 and "DIM = 9" in second[0] and "DIM = 12" in second[3]  # one block per dimension
     fun = float(runs[0].split("|")[1])
     assert fun == pytest.approx(records["sbms:planar-3r/reorient/sine-polynomial-d6/i1"]["fun"], rel=1e-9)
+
+
+def _suite_series(suite: str) -> list[str]:
+    import tomllib
+
+    from sbms_bench.problems import problem_dir
+
+    data = tomllib.loads((problem_dir() / "suites" / suite).read_text())
+    return [f"{e['name']}-d{d}" for e in data["problems"] for d in e["dims"]]
+
+
+@pytest.mark.parametrize("series", _suite_series("sbms.toml"))
+def test_every_shipped_instance_is_a_planted_optimum(series):
+    """All 15 instances of every series of the shipped suite: the witness is inside the box,
+    f(witness) <= 1e-9, within the task's tolerances and every limit."""
+    for k in range(1, 16):
+        problem = get(f"{series}/i{k}")
+        x = problem.witness
+        assert np.all((problem.lower < x) & (x < problem.upper))
+        full = problem.evaluate_full(x)
+        assert full["objective"][0] <= 1e-9, (k, full["objective"][0])
+        assert full["success"][0] and full["feasible"][0], k

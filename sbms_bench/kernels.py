@@ -157,6 +157,23 @@ def _sin_small(x):
 def _cos_small(x):
     return _sincos_small(x)[1]
 """
+
+
+def _taylor(x: str, sin: str | None, cos: str | None) -> list[str]:
+    """``_sincos_taylor`` written out as statements (``sin``/``cos``: the names to
+    assign, None to skip one), for the vectorised kernel: the same operations, but
+    numba need not inline a call at every site (each inlining re-ran its passes
+    over the whole kernel: a quarter of the 14-DOF kernel's compile time)."""
+    lines = [f"x2 = {x} * {x}"]
+    if sin:
+        lines.append(f"{sin} = {x} * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 * "
+                     "(1.0 / 362880.0 + x2 * (-1.0 / 39916800.0))))))")
+    if cos:
+        lines.append(f"{cos} = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0 + "
+                     "x2 * (-1.0 / 3628800.0 + x2 / 479001600.0)))))")
+    return lines
+
+
 # |q . q0| after a step, kept at its smallest: the base's largest excursion from its
 # initial attitude along the path is 2 acos(closest), sampled at the step ends
 _CLOSEST = "{lhs} = min({prev}, abs({q}0 * q0[0] + {q}1 * q0[1] + {q}2 * q0[2] + {q}3 * q0[3]))"
@@ -223,7 +240,9 @@ def rate_from_trig_function(robot: Robot, traj) -> ca.Function:
     else:
         dphi = [dpsi[i] for i in range(n)]
     omega = base_angular_velocity(robot, None, dphi, ca, joint_trig=[(cq[i], sq[i]) for i in range(n)])
-    return ca.Function("rate_trig", [cpsi, dpsi, cq, sq], [ca.vertcat(*omega)])
+    # cse: CasADi merges repeated subexpressions (16 % of the 14-DOF rate's operations);
+    # the kernels' results are the same bits, they compile faster
+    return ca.Function("rate_trig", [cpsi, dpsi, cq, sq], [ca.vertcat(*omega)], {"cse": True})
 
 
 # Trig along the node grid: exact at the first node of every ANCHOR_EVERY-th step,
@@ -312,7 +331,8 @@ class _Parts:
             lines.append(f"d = {d}")
             if track:
                 lines.append("mx = max(mx, abs(d))")
-            lines += [f"ds, dc = {sincos}(d)", f"{s}, {c} = {s} * dc + {c} * ds, {c} * dc - {s} * ds"]
+            lines += _taylor("d", "ds", "dc") if sincos == "_sincos_taylor" else [f"ds, dc = {sincos}(d)"]
+            lines.append(f"{s}, {c} = {s} * dc + {c} * ds, {c} * dc - {s} * ds")
         return lines + [f"ang{i} = qn", f"pp{i} = psi{i}"]
 
     def rate(self, outputs: list[str]) -> list[str]:
@@ -354,8 +374,8 @@ class _Parts:
                 lines.append(line)
             elif track:
                 res, fn_name, arg = call.groups()
-                lines += [f"{track} = max({track}, abs({arg}))",
-                          f"{res} = _sincos_taylor({arg})[{int(fn_name == 'cos')}]"]
+                lines += [f"{track} = max({track}, abs({arg}))"]
+                lines += _taylor(arg, res if fn_name == "sin" else None, res if fn_name == "cos" else None)
             else:
                 res, fn_name, arg = call.groups()
                 lines.append(f"{res} = _{fn_name}_small({arg})")

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import animation
 from .problem_file import ProblemFileError
 from .storage import OutputError, UnreadableRecordWarning
 from .suite import SuiteError
@@ -238,8 +239,35 @@ def cmd_reproduce(args) -> int:
 def cmd_figures(args) -> int:
     from .figures import draw_all
 
-    paths = draw_all(args.folder)
+    if args.frames is not None and args.frames != 0 and args.frames < 2:
+        raise UsageError(f"--frames: must be 0 (no animation) or at least 2, got {args.frames}")
+    paths = draw_all(args.folder, progress=not args.no_progress, animation_frames=args.frames)
     print(f"wrote {len(paths)} files to {Path(args.folder) / 'figures'}")
+    return 0
+
+
+def cmd_animate(args) -> int:
+    from .animation import animate_plan, best_of_sweep, check_output, describe, title
+
+    if args.frames < 2:
+        raise UsageError(f"--frames: must be at least 2, got {args.frames}")
+    if not args.fps > 0:
+        raise UsageError(f"--fps: must be positive, got {args.fps}")
+    if args.dpi < 10:
+        raise UsageError(f"--dpi: must be at least 10, got {args.dpi}")
+    check_output(args.output)  # before the problem is built or the plan simulated
+    if args.best is not None:
+        problem, record = best_of_sweep(args.best, args.problem)
+        x, heading = np.asarray(record["x"], float), title(record)
+        print(f"the best plan of {args.best}: {describe(record)}")
+    else:
+        if args.problem is None:
+            raise UsageError("PROBLEM: needed with --x (or take the best plan of a sweep with --best DIR)")
+        problem = _planning(args.problem)
+        x, heading = _parse_x(args.x, problem.dim), None
+    made = animate_plan(problem, x, args.output, frames=args.frames, fps=args.fps, dpi=args.dpi, title=heading,
+                        progress=not args.no_progress)
+    print(f"wrote {made.path} ({made.frames} frames at {made.fps:g} fps, {made.frames / made.fps:.3g} s)")
     return 0
 
 
@@ -403,9 +431,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("figures", help="draw the paper-style figures of a stored sweep",
-                       description="Draw convergence, ECDF, box plots and the best solution's time series.")
+                       description="Draw convergence, ECDF, box plots, the best solution's time series and the "
+                                   "animation of the best plan (DIR/figures/best_plan.gif).")
     p.add_argument("folder", metavar="DIR")
+    p.add_argument("--frames", type=int, default=None,
+                   help=f"frames of the animation (default {animation.FRAMES}; 0: no animation)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_figures)
+
+    p = sub.add_parser("animate", help="animate one plan: arm and base moving, attitude and EE errors (GIF/MP4)",
+                       description="Animate one plan: the arm and the base moving together, with the base "
+                                   "attitude error and the end-effector distance to the target over time. Writes a "
+                                   "GIF, or an MP4 where ffmpeg is installed.")
+    p.add_argument("problem", metavar="PROBLEM", nargs="?",
+                   help="registered name or problem file (with --best: a problem label of the sweep, optional)")
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--x", help="decision vector, comma separated, in the problem's native units and order")
+    source.add_argument("--best", metavar="DIR", help="the best plan stored in this sweep folder (meeting the "
+                                                      "tolerances first, then the lowest objective)")
+    p.add_argument("-o", "--output", required=True, help="file to write: .gif, or .mp4 (needs ffmpeg)")
+    p.add_argument("--frames", type=int, default=animation.FRAMES,
+                   help=f"frames, at equal times from 0 to t_f (default {animation.FRAMES})")
+    p.add_argument("--fps", type=float, default=animation.FPS,
+                   help=f"frames per second (default {animation.FPS:g}: a {animation.FRAMES / animation.FPS:g} s clip)")
+    p.add_argument("--dpi", type=int, default=animation.DPI,
+                   help=f"dots per inch of the {animation.FIGSIZE[0]:g} x {animation.FIGSIZE[1]:g} in frame "
+                        f"(default {animation.DPI})")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_animate)
 
     help_x = "decision vector, comma separated, in the problem's native units and order"
     p = sub.add_parser("evaluate", help="evaluate one decision vector",

@@ -13,6 +13,7 @@ the heatmap of which solver wins where.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -199,10 +200,20 @@ def _link_segments(problem, phi: np.ndarray, q: np.ndarray) -> tuple[np.ndarray,
     return inertial(np.zeros(3)), segments
 
 
-def robot_3d_figure(problem, frame: pd.DataFrame, out: Path) -> list[Path]:
-    """The manipulator and its base at the initial and final configurations (inertial frame)."""
+_CORNERS = np.array([[x, y, z] for x in (-.5, .5) for y in (-.5, .5) for z in (-.5, .5)])
+_EDGES = [(i, j) for i in range(8) for j in range(i + 1, 8) if np.sum(np.abs(_CORNERS[i] - _CORNERS[j])) == 1.0]
+
+
+def _base_edges(base: np.ndarray, q: np.ndarray) -> list[np.ndarray]:
+    """The base drawn as a cube of side 1 m around its CoM ``base``, turned by ``q``: its 12 edges (2, 3)."""
     from .quaternion import matrix
 
+    cube = base + _CORNERS @ matrix(q).T
+    return [np.array([cube[i], cube[j]]) for i, j in _EDGES]
+
+
+def robot_3d_figure(problem, frame: pd.DataFrame, out: Path) -> list[Path]:
+    """The manipulator and its base at the initial and final configurations (inertial frame)."""
     n = problem.robot.n
     fig = plt.figure(figsize=(6.5, 5.0))
     ax = fig.add_subplot(projection="3d")
@@ -212,13 +223,8 @@ def robot_3d_figure(problem, frame: pd.DataFrame, out: Path) -> list[Path]:
         base, segments = _link_segments(problem, phi, q)
         for k, seg in enumerate(segments):
             ax.plot(*seg.T, "-o", color=color, ms=3, lw=2, label=f"arm, {name}" if k == 0 else None)
-        # the base as a cube of side 1 m around its CoM
-        corners = np.array([[x, y, z] for x in (-.5, .5) for y in (-.5, .5) for z in (-.5, .5)])
-        cube = base + corners @ matrix(q).T
-        for i in range(8):
-            for j in range(i + 1, 8):
-                if np.sum(np.abs(corners[i] - corners[j])) == 1.0:
-                    ax.plot(*np.array([cube[i], cube[j]]).T, color=color, lw=0.8)
+        for edge in _base_edges(base, q):
+            ax.plot(*edge.T, color=color, lw=0.8)
     if problem.ee_target is not None:
         ax.scatter(*problem.ee_target.reshape(-1, 3).T, color="k", marker="x", s=40, label="EE target")
     ax.scatter(0, 0, 0, color="g", marker="+", s=40, label="system CoM (origin)")
@@ -235,13 +241,21 @@ def robot_3d_figure(problem, frame: pd.DataFrame, out: Path) -> list[Path]:
     return _save(fig, out, "robot_3d")
 
 
-def draw_all(folder: str | Path, log=print) -> list[Path]:
+def draw_all(folder: str | Path, log=print, progress: bool = False, animation_frames: int | None = None
+             ) -> list[Path]:
     """Every figure for a stored sweep; returns the files written.
 
-    Everything but the best solution's time series comes from the records alone.
-    Those need the problem: it is rebuilt from its stored name and options and used
-    only if its digest is the one the runs were computed on."""
-    from .problems import get_problem
+    Everything but the best solution's time series and the animation comes from the
+    records alone. Those need the problem: it is rebuilt from its stored name and
+    options and used only if its digest is the one the runs were computed on. The
+    animation (``figures/best_plan.gif``, ``animation_frames`` frames, default
+    ``animation.FRAMES``; 0: none) shows the best plan of the sweep
+    (``animation.best_run``: plans that meet the tolerances first, then the lowest
+    objective). ``progress``: a tqdm bar on stderr, one step per figure (or per
+    problem's solution figures) and the animation's frames."""
+    from functools import partial
+
+    from . import animation
 
     folder = Path(folder)
     sweep = load_sweep(folder)
@@ -249,7 +263,8 @@ def draw_all(folder: str | Path, log=print) -> list[Path]:
     out = folder / "figures"
     conv = analysis.convergence_table(records)
     runs = analysis.runs_table(records)
-    paths: list[Path] = []
+    tasks: list[tuple[str, object]] = []  # (what, a call returning the files it wrote)
+    current: dict[str, object] = {}
     first = sweep.suite["problems"][0]["label"]
     for entry in sweep.suite["problems"]:
         label = entry["label"]
@@ -257,26 +272,56 @@ def draw_all(folder: str | Path, log=print) -> list[Path]:
         suffix = "" if label == first else f"_{_safe(label)}"
         for solver, fig_no, stem in (("ga", "Fig. 5", "fig5_convergence_ga"), ("qga", "Fig. 6", "fig6_convergence_qga")):
             if solver in solvers:
-                paths += convergence_figure(conv, label, solver, out, stem + suffix, fig_no)
-        paths += ecdf_figure(records, label, out)
-        paths += boxplot_figure(runs, label, out)
+                tasks.append((stem + suffix, partial(convergence_figure, conv, label, solver, out, stem + suffix,
+                                                     fig_no)))
+        tasks.append((f"ecdf_{_safe(label)}", partial(ecdf_figure, records, label, out)))
+        tasks.append((f"boxplot_{_safe(label)}", partial(boxplot_figure, runs, label, out)))
         ok = [r for r in records if r["problem"]["label"] == label and r["status"] == "ok"]
         if not ok:
             continue
-        try:
-            problem = get_problem(entry["name"], **entry["options"])
-        except (ValueError, OSError) as exc:
-            log(f"{label}: solution figures skipped: the problem cannot be rebuilt here ({exc})")
+        problem, why = animation.current_problem(entry)
+        if problem is None:
+            if why != "not a robot planning problem":
+                log(f"{label}: solution figures skipped: {why}")
             continue
-        if getattr(problem, "digest", None) != entry["digest"]:
-            log(f"{label}: solution figures skipped: the problem has changed since these runs "
-                f"(digest {getattr(problem, 'digest', None)} now, {entry['digest']} then)")
-            continue
-        if hasattr(problem, "simulate"):
-            best = min(ok, key=lambda r: r["fun"])
-            sub = out if not suffix else out / _safe(label)
-            paths += solution_figures(problem, np.asarray(best["x"]), sub,
-                                      f"best run ({best['solver']['label']}, f = {best['fun']:.4g})")
+        current[label] = problem
+        best = min(ok, key=lambda r: r["fun"])
+        sub = out if not suffix else out / _safe(label)
+        caption = f"best run ({best['solver']['label']}, f = {best['fun']:.4g})"
+        tasks.append((f"Fig. 7-11 of {label}", partial(solution_figures, problem, np.asarray(best["x"]), sub, caption)))
+    frames = animation.FRAMES if animation_frames is None else animation_frames
+    best = animation.best_run(records, current) if frames else None
+    bar = None
+    if progress and tasks:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(tasks) + (best is not None), unit="figure", desc="figures", dynamic_ncols=True,
+                   file=sys.stderr)
+    paths: list[Path] = []
+    try:
+        for what, task in tasks:
+            if bar is not None:
+                bar.set_postfix_str(what)
+            paths += task()
+            if bar is not None:
+                bar.update(1)
+        if best is not None:
+            target = out / animation.NAME
+            log(f"animating the best plan ({animation.describe(best)}) into {target}")
+            out.mkdir(parents=True, exist_ok=True)
+
+            def tick(i, n):
+                if bar is not None:
+                    bar.set_postfix_str(f"{animation.NAME} frame {i + 1}/{n}")
+
+            made = animation.animate_plan(current[best["problem"]["label"]], best["x"], target, frames=frames,
+                                          title=animation.title(best), progress=tick)
+            paths.append(made.path)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
     return paths
 
 

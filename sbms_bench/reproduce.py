@@ -53,10 +53,12 @@ def default_folder(quick: bool = False) -> Path:
 
 
 def reproduce(out: str | Path | None = None, quick: bool = False, seeds=None, budget=None, workers=None,
-              scheduler=None, problems=None, progress=True, log=print, reference: str | Path | None = REFERENCE
-              ) -> Path | None:
-    """Run (or resume) the paper suite into ``out``, write tables, figures and REPORT.md,
-    and compare the runs with ``reference`` unless ``out`` is the reference itself."""
+              scheduler=None, problems=None, progress=True, log=print, reference: str | Path | None = REFERENCE,
+              animation_frames: int | None = None) -> Path | None:
+    """Run (or resume) the paper suite into ``out``, write tables, figures (with the
+    animation of the best plan, ``figures/best_plan.gif``, of ``animation_frames``
+    frames: default ``animation.FRAMES``, 0 for none) and REPORT.md, and compare the
+    runs with ``reference`` unless ``out`` is the reference itself."""
     from .compare import compare
     from .figures import draw_all
     from .report import write_tables
@@ -68,7 +70,7 @@ def reproduce(out: str | Path | None = None, quick: bool = False, seeds=None, bu
     if report.interrupted:
         return None  # finished runs are stored; rerunning resumes
     write_tables(out)
-    draw_all(out, log=log)
+    draw_all(out, log=log, progress=progress, animation_frames=animation_frames)
     lines = []
     if reference is not None and Path(reference).resolve() != out.resolve():
         if (Path(reference) / "manifest.json").exists():
@@ -327,6 +329,7 @@ def write_report(folder: str | Path, comparison: list[str] | None = None) -> Pat
             "median_evaluations_to_convergence", "median_wall_time_s"]
     lines += [analysis.to_markdown(summary[cols]), "## Pairwise comparisons", "",
               analysis.to_markdown(pairwise), "## Figures", ""]
+    lines += _animation(folder, records, [label for label, p in problems.items() if p is not None])
     lines += _figures(folder, entries)
     path = folder / "REPORT.md"
     path.write_text("\n".join(lines) + "\n")
@@ -466,6 +469,25 @@ def _hardware_table(records, summary, entries, problems, solvers) -> list[str]:
         if len(rows) > 1:
             lines += [f"### {label}", ""] + _table(rows) + [""]
     return lines
+
+
+def _animation(folder: Path, records: list[dict], current: list[str]) -> list[str]:
+    """Where the animation of the best plan is, and which plan it shows."""
+    from .animation import NAME, best_run, describe
+
+    best = best_run(records, current)
+    if best is None or not (folder / "figures" / NAME).exists():
+        return []
+    final = best.get("final", {})
+    return ["### The best plan, animated", "",
+            f"[figures/{NAME}](figures/{NAME}) animates the best plan of this sweep: of all runs on "
+            f"{' and '.join(current)}, those whose final plan meets both tolerances first, then the lowest "
+            f"objective — {describe(best)} (final attitude error {_fmt(final.get('attitude_error_deg'), '.3g')}°, "
+            f"EE error {_fmt(final.get('ee_error'), '.3g')} m). Left, the arm and the base (drawn as a 1 m cube around its "
+            "CoM) in the inertial frame, the end-effector path so far and the target; right, the base attitude "
+            "error and the end-effector distance to the target along the plan, a marker moving on each. "
+            f"`sbms-bench figures {folder}` redraws it, `sbms-bench animate --best {folder} -o plan.gif` draws it "
+            "alone.", "", f"![the best plan, animated](figures/{NAME})", ""]
 
 
 def _figures(folder: Path, entries) -> list[str]:

@@ -4,6 +4,7 @@ import json
 
 import pandas as pd
 import pytest
+from PIL import Image
 
 from sbms_bench.cli import main
 from sbms_bench.reproduce import default_folder, paper_suite, reproduce, verdict
@@ -34,10 +35,10 @@ def reproduced(tmp_path_factory):
     """Two reproductions of one tiny suite, on 2 and on 1 worker; the second compares itself with the first."""
     root = tmp_path_factory.mktemp("reproduce")
     first = reproduce(root / "first", quick=True, seeds=2, budget=160, workers=2, progress=False,
-                      log=lambda *a: None, reference=None)
+                      log=lambda *a: None, reference=None, animation_frames=3)
     lines = []
     second = reproduce(root / "second", quick=True, seeds=2, budget=160, workers=1, progress=False,
-                       log=lines.append, reference=first)
+                       log=lines.append, reference=first, animation_frames=0)
     return first, second, lines
 
 
@@ -48,8 +49,11 @@ def test_reproduce_writes_tables_figures_and_a_verdict_per_problem(reproduced):
     for fig in FIGURES:
         for ext in ("png", "pdf"):
             assert (out / "figures" / f"{fig}.{ext}").stat().st_size > 1000, fig
+    with Image.open(out / "figures" / "best_plan.gif") as gif:  # the animation of the best plan
+        assert gif.n_frames == 3
     report = (out / "REPORT.md").read_text()
-    for words in ("## Setup", "## The paper's numbers beside ours", "0.385", "-2.2e-4", "2.78e-2", "## Verdict",
+    assert "### The best plan, animated" not in (reproduced[1] / "REPORT.md").read_text()  # none drawn there
+    for words in ("## Setup", "### The best plan, animated", "figures/best_plan.gif", "meets both tolerances first", "## The paper's numbers beside ours", "0.385", "-2.2e-4", "2.78e-2", "## Verdict",
                   "### paper-6dof", "### paper-6dof-reachable", "## Success at the paper's tolerances",
                   "ERT to tolerances", "A12", "p (Holm)", "figures/fig6_convergence_qga.png",
                   "docs/paper-reconstruction.md", "Converged after 80 (QGA) vs 152 (GA) iterations",
@@ -70,6 +74,7 @@ def test_reproduce_writes_tables_figures_and_a_verdict_per_problem(reproduced):
 
 def test_reproduce_compares_with_the_reference_and_finds_one_and_two_workers_identical(reproduced, capsys):
     first, second, lines = reproduced
+    lines = [line for line in lines if not line.startswith("animating")]
     assert lines[0].endswith("28 of 28 runs in common identical (objective, x, nfev, trace)"), lines
     assert "28 of 28 runs in common identical" in (second / "REPORT.md").read_text()
     assert main(["compare", str(first), str(second)]) == 0
@@ -89,7 +94,7 @@ def test_compare_names_a_differing_run_and_exits_1(reproduced, tmp_path, capsys)
     assert main(["compare", str(reproduced[0]), str(copy)]) == 1
     out = capsys.readouterr().out
     assert "27 of 28 runs in common identical" in out
-    assert f"repetition 1: objective" in out and "|Δ| = 1e-12" in out and "x (max |Δ| = 1e-09)" in out
+    assert "repetition 1: objective" in out and "|Δ| = 1e-12" in out and "x (max |Δ| = 1e-09)" in out
     path.unlink()
     assert main(["compare", str(reproduced[0]), str(copy)]) == 1
     assert "1 runs only in" in capsys.readouterr().out
@@ -98,7 +103,10 @@ def test_compare_names_a_differing_run_and_exits_1(reproduced, tmp_path, capsys)
 def test_figures_are_redrawn_from_the_stored_sweep_and_a_rerun_resumes(reproduced, capsys):
     out = reproduced[0]
     (out / "figures" / "robot_3d.png").unlink()
-    assert main(["figures", str(out)]) == 0
+    assert main(["figures", str(out), "--frames", "2", "--no-progress"]) == 0
     assert (out / "figures" / "robot_3d.png").exists()
-    reproduce(out, quick=True, seeds=2, budget=160, workers=2, progress=False, log=print, reference=None)
+    with Image.open(out / "figures" / "best_plan.gif") as gif:
+        assert gif.n_frames == 2
+    reproduce(out, quick=True, seeds=2, budget=160, workers=2, progress=False, log=print, reference=None,
+              animation_frames=0)
     assert "nothing to do" in capsys.readouterr().out

@@ -216,10 +216,14 @@ def analysis_summary(tables) -> str:
 
 
 def cmd_export_ioh(args) -> int:
-    from .report import export_ioh
+    from .iohexport import export_ioh
 
-    out = export_ioh(args.folder, args.output)
-    print(f"wrote IOHprofiler data to {out}")
+    out = export_ioh(args.folder, args.output, format=args.format)
+    solvers = sorted(p.name for p in out.iterdir() if p.is_dir())
+    print(f"wrote IOHprofiler data ({args.format} format) for {len(solvers)} solvers to {out}")
+    print(f"IOHanalyzer: zip the folder (cd {out.parent} && zip -r {out.name}.zip {out.name}) and upload "
+          f"{out.name}.zip; iohinspector: DataManager().add_folder({str(out)!r})"
+          + (" (json format only)" if args.format != "json" else ""))
     return 0
 
 
@@ -373,10 +377,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("folder", metavar="DIR")
     p.set_defaults(func=cmd_report)
 
-    p = sub.add_parser("export-ioh", help="export a sweep in IOHprofiler format (for IOHanalyzer)",
-                       description="Write the sweep's runs in the IOHprofiler format IOHanalyzer loads.")
+    p = sub.add_parser("export-ioh", help="export a sweep in IOHprofiler format (for IOHanalyzer, iohinspector)",
+                       description="Write every stored run of the sweep (failed ones as runs that reached nothing) "
+                                   "in IOHprofiler's format, one folder per solver: IOHexperimenter's json files "
+                                   "(IOHanalyzer and iohinspector load them) or the classic .info files "
+                                   "(IOHanalyzer only). A previous export in the output folder is replaced.")
     p.add_argument("folder", metavar="DIR")
     p.add_argument("-o", "--output", default=None, help="output folder (default DIR/ioh)")
+    p.add_argument("--format", choices=("json", "v1"), default="json",
+                   help="json: IOHprofiler_f<id>_<function>.json + .dat, as ioh's Analyzer writes (default); "
+                        "v1: the classic .info + two-column .dat")
     p.set_defaults(func=cmd_export_ioh)
 
     p = sub.add_parser("compare", help="compare two sweep folders run by run (exit 0 identical, 1 different)",

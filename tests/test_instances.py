@@ -281,26 +281,33 @@ def test_the_shipped_suites_resolve_and_problems_lists_their_series(capsys):
 
 
 def test_ioh_export_makes_one_function_per_series_with_instances_and_dimensions(tmp_path, monkeypatch):
-    from sbms_bench.report import export_ioh, read_ioh_dat
+    import json
+
+    from sbms_bench.iohexport import export_ioh, function_id, read_ioh_dat
     from sbms_bench.runner import run_suite
     from sbms_bench.storage import Store
 
     monkeypatch.setenv("SBMS_BENCH_BACKEND", "numpy")
     run_suite(_suite(tmp_path, SUITE), tmp_path / "out", workers=1, progress=False, log=lambda *a: None)
     out = export_ioh(tmp_path / "out")
-    infos = sorted(out.rglob("*.info"))
-    assert [i.name for i in infos] == ["IOHprofiler_f1_sbms_planar-3r_reorient_sine-polynomial.info",
-                                       "IOHprofiler_f2_sbms_planar-3r_reorient-free_quintic-basis.info"]
+    docs = {}
+    for path in out.rglob("*.json"):
+        doc = json.loads(path.read_text())
+        docs[doc["function_name"]] = path, doc
+    first_name, second_name = "sbms:planar-3r/reorient/sine-polynomial", "sbms:planar-3r/reorient-free/quintic-basis"
+    assert sorted(docs) == [second_name, first_name]
+    path, first = docs[first_name]
+    fid = function_id(first_name)  # from the name, not the position in the suite
+    assert first["function_id"] == fid
+    assert path.name == f"IOHprofiler_f{fid}_sbms_planar-3r_reorient_sine-polynomial.json"
+    (scenario,) = first["scenarios"]
+    assert scenario["dimension"] == 6
+    assert [r["instance"] for r in scenario["runs"]] == [1, 2, 4]  # IOH instance ids = the planted instance numbers
+    assert len(read_ioh_dat(path.parent / scenario["path"])) == 3
+    _, second = docs[second_name]
+    assert [s["dimension"] for s in second["scenarios"]] == [9, 12]  # one scenario per dimension
     records = {(r["problem"]["label"]): r for r in Store(tmp_path / "out").scan().records}
-    first = infos[0].read_text().splitlines()
-    assert len(first) == 3 and "funcId = 1" in first[0] and "DIM = 6" in first[0]
-    data, *runs = [part.strip() for part in first[2].split(",")]
-    assert [int(r.split(":")[0]) for r in runs] == [1, 2, 4]  # IOH instance ids = the planted instance numbers
-    assert len(read_ioh_dat(infos[0].parent / data)) == 3
-    second = infos[1].read_text().splitlines()
-    assert len(second) == 6 and "DIM = 9" in second[0] and "DIM = 12" in second[3]  # one block per dimension
-    fun = float(runs[0].split("|")[1])
-    assert fun == pytest.approx(records["sbms:planar-3r/reorient/sine-polynomial-d6/i1"]["fun"], rel=1e-9)
+    assert scenario["runs"][0]["best"]["y"] == records["sbms:planar-3r/reorient/sine-polynomial-d6/i1"]["fun"]
 
 
 def _suite_series(suite: str) -> list[str]:

@@ -233,18 +233,18 @@ def test_ioh_export_matches_the_records(tmp_path):
     path = write_suite(tmp_path)
     run_suite(load_suite(path), tmp_path / "out", workers=1, progress=False, log=lambda *a: None)
     out = export_ioh(tmp_path / "out")
-    infos = sorted(out.rglob("*.info"))
-    assert len(infos) == 4  # 2 solvers x 2 problems
+    docs = sorted(out.rglob("*.json"))
+    assert len(docs) == 4  # 2 solvers x 2 problems
     records = Store(tmp_path / "out").scan().records
-    for info in infos:
-        head, comment, data = info.read_text().splitlines()
-        assert "funcId = " in head and "DIM = " in head and "algId = " in head and comment == "%"
-        dat = info.parent / data.split(",")[0]
-        runs = read_ioh_dat(dat)
-        assert len(runs) == 3
-        for block in runs:
+    for doc_path in docs:
+        doc = json.loads(doc_path.read_text())
+        assert doc["maximization"] is False and doc["algorithm"]["name"] in {"random", "random[population=25]"}
+        (scenario,) = doc["scenarios"]
+        runs = read_ioh_dat(doc_path.parent / scenario["path"])
+        assert len(runs) == len(scenario["runs"]) == 3
+        for block, run in zip(runs, scenario["runs"]):
             assert np.all(np.diff(block[:, 1]) <= 0)  # best-so-far
-            assert block[-1, 0] in {r["nfev"] for r in records}  # each block ends with the last evaluation
+            assert block[-1, 0] == run["evals"] and run["evals"] in {r["nfev"] for r in records}  # ends at the last
 
 
 def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):

@@ -19,7 +19,6 @@ ImportError naming the extra that installs it. Examples: docs/interop.md.
 from __future__ import annotations
 
 import importlib
-import re
 import threading
 
 import numpy as np
@@ -138,14 +137,10 @@ def ioh_function_name(name: str) -> tuple[str, int]:
     instance 1. ioh's loggers put the name in file paths, so every character but
     letters, digits, ``-``, ``_`` and ``.`` becomes ``_``, as in export-ioh's file
     names: ``sbms_chen-zhou-2017_reorient_sine-polynomial``."""
-    from .instances import NAME
+    from .iohexport import _safe, ioh_function
 
-    m = NAME.match(name)
-    function, instance = (f"sbms:{m['robot']}/{m['task']}/{m['family']}", int(m["k"])) if m else (name, 1)
-    return _SAFE.sub("_", function), instance
-
-
-_SAFE = re.compile(r"[^A-Za-z0-9._-]")
+    function, instance = ioh_function({"name": name, "label": name})
+    return _safe(function), instance
 
 
 class _IOHObjective:

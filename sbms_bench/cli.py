@@ -131,6 +131,10 @@ def cmd_solvers(args) -> int:
 
     for name, info in available_solvers().items():
         print(f"{name}  [{info.origin}]  {info.description}")
+        missing = info.missing()  # a solver whose optional library is absent is listed, with how to get it
+        if missing:
+            how = f": {info.install}" if info.install else ""
+            print(f"    not installed ({', '.join(missing)}){how}")
         for key, default in info.defaults.items():
             print(f"    {key} = {default!r}{_describe_limit(info.limits.get(key), default)}")
     return 0

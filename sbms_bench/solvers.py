@@ -16,6 +16,7 @@ function). The solvers shipped with sbms-bench are found the same way.
 from __future__ import annotations
 
 import difflib
+import importlib.util
 import inspect
 import time
 from dataclasses import dataclass, field
@@ -44,6 +45,16 @@ class SolverInfo:
     defaults: dict[str, Any]
     limits: dict[str, Any]  # name -> (low, high) inclusive (None = open) or a tuple of allowed values
     origin: str = "sbms-bench"
+    requires: tuple[str, ...] = ()  # modules the solver imports when it runs (an optional library)
+    install: str = ""  # how to get them, e.g. "pip install 'sbms-bench[pymoo]'"
+
+    def missing(self) -> list[str]:
+        """The modules of ``requires`` that cannot be found (nothing is imported)."""
+        return [m for m in self.requires if not _findable(m)]
+
+    @property
+    def available(self) -> bool:
+        return not self.missing()
 
     def validate(self, hyperparameters: dict) -> dict:
         """Defaults merged with ``hyperparameters``; unknown names or bad values raise."""
@@ -57,6 +68,13 @@ class SolverInfo:
         for key, value in hyperparameters.items():
             out[key] = _check_value(self.name, key, value, self.defaults[key], self.limits.get(key))
         return out
+
+
+def _findable(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):  # a parent package missing, or a half-initialised module
+        return False
 
 
 def _check_value(solver: str, key: str, value, default, limit):
@@ -92,14 +110,22 @@ _REGISTRY: dict[str, SolverInfo] = {}
 _LOADED_ENTRY_POINTS = False
 
 
-def register_solver(name: str, *, description: str = "", limits: dict | None = None, origin: str | None = None):
+def register_solver(name: str, *, description: str = "", limits: dict | None = None, origin: str | None = None,
+                    requires: tuple[str, ...] = (), install: str = ""):
     """Decorator adding a solver function to the registry under ``name``.
 
     The function's keyword parameters after ``(problem, rng)`` are its
     hyperparameters, with their defaults; ``limits`` maps a hyperparameter to an
     inclusive ``(low, high)`` range (``None`` for open) or a tuple of allowed values.
     A name already registered is an error.
+
+    ``requires`` names modules the solver imports only when it runs (an optional
+    library): the solver is registered and listed whether they are installed or
+    not, and ``minimize`` refuses to run it, with the hint ``install``, while one
+    is missing.
     """
+    if isinstance(requires, str):
+        requires = (requires,)
     def decorate(fn):
         _load_entry_points()  # so a clash with an installed plugin is caught here, whatever the import order
         if name in _REGISTRY:
@@ -117,7 +143,8 @@ def register_solver(name: str, *, description: str = "", limits: dict | None = N
             raise SolverError(f"solver {name!r}: limits for unknown hyperparameter {unknown[0]!r}")
         doc = description or (inspect.getdoc(fn) or "").split("\n")[0]
         module = getattr(fn, "__module__", "")
-        info = SolverInfo(name, fn, doc, defaults, dict(limits or {}), origin or _origin_of(module))
+        info = SolverInfo(name, fn, doc, defaults, dict(limits or {}), origin or _origin_of(module),
+                          tuple(requires), install)
         _REGISTRY[name] = info
         fn.solver_info = info
         return fn
@@ -310,6 +337,10 @@ def minimize(problem, solver: str = "de", budget: int = 10_000, seed: int | np.r
     if isinstance(budget, bool) or not isinstance(budget, int | np.integer) or budget < 1:
         raise SolverError(f"budget must be a positive whole number, got {budget!r}")
     info = get_solver(solver)
+    missing = info.missing()
+    if missing:
+        hint = f": {info.install}" if info.install else ""
+        raise SolverError(f"solver {info.name!r} needs {', '.join(missing)}, which is not installed{hint}")
     params = info.validate(hyperparameters)
     rng = np.random.default_rng(seed)
     tracked = Budget(problem, int(budget))

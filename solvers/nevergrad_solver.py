@@ -56,10 +56,15 @@ def _run(ng, problem, rng, to_box, optimizer, batch, threads_before):
     registry = ng.optimizers.registry
     if optimizer not in registry:
         raise unknown_name("nevergrad", "optimizer", optimizer, registry)
+    factory = registry[optimizer]
+    if batch > 1 and (getattr(factory, "no_parallelization", False)
+                      or getattr(getattr(factory, "_OptimizerClass", None), "no_parallelization", False)):
+        raise SolverError(f"nevergrad: optimizer {optimizer!r} does not support num_workers > 1; "
+                          f"use batch=1 (got batch={batch})")
     parametrization = ng.p.Array(shape=(problem.dim,), lower=0.0, upper=1.0)
     parametrization.random_state = np.random.RandomState(int(rng.integers(2**32)))
     try:
-        opt = registry[optimizer](parametrization=parametrization, budget=problem.remaining,
+        opt = factory(parametrization=parametrization, budget=problem.remaining,
                                   num_workers=batch)
     except ImportError as exc:
         raise missing_dependency(f"nevergrad optimizer {optimizer!r}", exc, f"pip install {exc.name}") from exc
@@ -89,6 +94,7 @@ def _quiet(ng) -> None:
     warnings.simplefilter("ignore", ng.errors.NevergradWarning)
     warnings.filterwarnings("ignore", module=r"cma(\.|$)")
     warnings.filterwarnings("ignore", module=r"nevergrad(\.|$)")
+    warnings.filterwarnings("ignore", message="COBYLA: Invalid RHOEND")  # scipy, under nevergrad's Cobyla
 
 
 def _recast_threads(before) -> list:

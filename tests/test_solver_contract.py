@@ -1,4 +1,10 @@
-"""Every registered solver keeps the framework's rules (budget, bounds, seeds, progress)."""
+"""Every registered solver keeps the framework's rules (budget, bounds, seeds, progress).
+
+A solver wrapping an optional library (nevergrad, pymoo, optuna) is tested when
+its library is installed (the test extra installs them) and skipped otherwise.
+"""
+
+import importlib
 
 import numpy as np
 import pytest
@@ -6,7 +12,18 @@ import pytest
 import sbms_bench
 from sbms_bench.solvers import available_solvers, minimize
 
+# registered through their entry points; imported here too so that they are
+# tested even where the installed metadata predates them (an older editable install)
+for _module in ("nevergrad_solver", "pymoo_solver", "optuna_solver"):
+    importlib.import_module(f"sbms_solvers.{_module}")
+
 SOLVERS = sorted(available_solvers())
+
+
+def _library(solver):
+    """Skip the test when the solver's optional library is not installed."""
+    for module in available_solvers()[solver].requires:
+        pytest.importorskip(module)
 
 
 class Watched:
@@ -29,13 +46,14 @@ class Watched:
 
 
 def test_the_shipped_solvers_are_all_registered():
-    for name in ("random", "qga", "ga", "de", "cmaes", "pso", "ipopt"):
+    for name in ("random", "qga", "ga", "de", "cmaes", "pso", "ipopt", "nevergrad", "pymoo", "optuna"):
         if name not in SOLVERS:
             pytest.fail(f"solver {name!r} is not registered")
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_budget_bounds_and_seeds(solver):
+    _library(solver)
     problem = Watched(sbms_bench.get_problem("rosenbrock", dim=5))
     a = minimize(problem, solver, budget=777, seed=5)
     assert a.nfev <= 777 and problem.evaluated <= a.nfev  # gradients are charged, not evaluated
@@ -50,6 +68,7 @@ def test_budget_bounds_and_seeds(solver):
 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_improves_on_its_first_point_on_the_paper_problem(solver, paper):
+    _library(solver)
     r = minimize(Watched(paper), solver, budget=1000, seed=2)
     assert r.nfev <= 1000
     assert r.fun < r.history["best"][0]

@@ -93,7 +93,9 @@ def test_pyproject_declares_the_entry_points_and_extras():
         assert any(r.startswith(library) for r in extras[library])
         assert any(r.startswith(library) for r in extras["test"])
         assert available_solvers()[library].install == f"pip install 'sbms-bench[{library}]'"
-    assert extras["all"] == ["sbms-bench[nevergrad,pymoo,optuna]"]
+    # [all]: the three solver libraries and ioh (the interop adapters), the test extra too
+    assert extras["all"] == ["sbms-bench[nevergrad,pymoo,optuna,ioh]"]
+    assert any(r.startswith("ioh>=") for r in extras["ioh"]) and any(r.startswith("ioh>=") for r in extras["test"])
 
 
 @pytest.mark.parametrize("library", sorted(LIBRARIES))

@@ -134,7 +134,7 @@ def test_floor_paper_iteration(benchmark, problem):
     ipopt needs at the least (it often needs more values for its line search)."""
     import casadi as ca
 
-    from sbms_solvers.ipopt import _gradient_function
+    from sbms_bench.derivatives import gradient_function as _gradient_function
 
     gradient = _gradient_function(problem.casadi_objective)
     x = np.random.default_rng(2).uniform(problem.lower, problem.upper, DIM)

@@ -19,7 +19,7 @@ import difflib
 import importlib.util
 import inspect
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import metadata
 from typing import Any, Callable
 
@@ -200,7 +200,6 @@ def get_solver(name: str) -> SolverInfo:
 # ---------------------------------------------------------------------------
 
 
-@dataclass
 class Budget:
     """The problem as a solver sees it: counted, bounded, recorded.
 
@@ -208,35 +207,65 @@ class Budget:
     objectives of the rows of X (pop, dim). When fewer evaluations remain than
     rows, the first rows are evaluated and recorded, then :class:`BudgetExhausted`
     ends the run. ``remaining`` tells how many are left.
+
+    Derivatives are sold here too, never handed out: ``value_and_gradient``,
+    ``gradient`` and ``hessian`` (and, for ipopt, ``limits``) charge what they
+    cost to the budget (:mod:`sbms_bench.derivatives` computes them). The raw
+    problem is not an attribute: a solver cannot evaluate anything uncounted.
     """
 
-    problem: Any
-    budget: int
-    dim: int = field(init=False)
-    lower: np.ndarray = field(init=False)
-    upper: np.ndarray = field(init=False)
-    nfev: int = 0
-    best_f: float = np.inf
-    best_x: np.ndarray | None = None
-    iterations: list = field(default_factory=list)
-    first_success: int | None = None  # evaluation that first met the task's success tolerances
-
-    def __post_init__(self):
-        self._full = hasattr(self.problem, "evaluate_full") and hasattr(self.problem, "success_tolerances")
-        self.dim = int(self.problem.dim)
-        self.lower = np.asarray(self.problem.lower, dtype=float).copy()
-        self.upper = np.asarray(self.problem.upper, dtype=float).copy()
+    def __init__(self, problem, budget: int):
+        self.budget = int(budget)
+        self.dim = int(problem.dim)
+        self.lower = np.asarray(problem.lower, dtype=float).copy()
+        self.upper = np.asarray(problem.upper, dtype=float).copy()
         self.lower.setflags(write=False)
         self.upper.setflags(write=False)
+        self.nfev = 0
+        self.best_f, self.best_x = np.inf, None
+        self.iterations: list = []
+        self.first_success: int | None = None  # evaluation that first met the task's success tolerances
+        self.eval_time = 0.0  # objective and derivative work, the rest of a run's wall time is overhead
         self._trace = np.empty(self.budget)
         self._start = time.perf_counter()
-        self.eval_time = 0.0
+        full = hasattr(problem, "evaluate_full") and hasattr(problem, "success_tolerances")
+        built: list = []
+
+        # the problem lives only in these closures (no attribute refers to it)
+        def objective(X):
+            """(objectives, success flags or None) of the rows of X."""
+            if full:  # the same objective, plus whether each point meets the task's tolerances
+                out = problem.evaluate_full(X)
+                return out["objective"], out["success"]
+            return problem.evaluate(X), None
+
+        def derivatives():
+            if not built:  # on first need: the symbolic form takes time to build
+                from .derivatives import Derivatives, NoDerivatives
+
+                try:
+                    built.append(Derivatives(problem))
+                except NoDerivatives as exc:
+                    raise SolverError(str(exc)) from None
+            return built[0]
+
+        def value_and_gradient(X):
+            d = derivatives()
+            if d.batched:
+                values, G = d.value_and_gradient(X, full=full)
+                return (values["objective"], values["success"]) if full else (values, None), G
+            return objective(X), d.gradient(X)
+
+        self._objective, self._derivatives, self._value_and_gradient = objective, derivatives, value_and_gradient
+
+    def __repr__(self) -> str:
+        return f"Budget(dim={self.dim}, budget={self.budget}, nfev={self.nfev})"
 
     @property
     def remaining(self) -> int:
         return self.budget - self.nfev
 
-    def evaluate(self, X) -> np.ndarray:
+    def _checked(self, X) -> np.ndarray:
         X = np.array(X, dtype=float, ndmin=2)
         if X.ndim != 2 or X.shape[1] != self.dim:
             raise SolverError(f"solver asked to evaluate an array of shape {X.shape}; expected (pop, {self.dim})")
@@ -245,16 +274,14 @@ class Budget:
             raise SolverError("solver asked to evaluate a point outside the bounds")
         if self.remaining <= 0:
             raise BudgetExhausted
-        take = min(len(X), self.remaining)
-        t0 = time.perf_counter()
-        if self._full:  # the same objective, plus whether each point meets the task's tolerances
-            full = self.problem.evaluate_full(X[:take])
-            f = np.array(full["objective"], dtype=float).reshape(take)
-            if self.first_success is None and full["success"].any():
-                self.first_success = self.nfev + int(np.argmax(full["success"])) + 1
-        else:
-            f = np.array(self.problem.evaluate(X[:take]), dtype=float).reshape(take)  # ours, not a view
-        self.eval_time += time.perf_counter() - t0
+        return X
+
+    def _record(self, X, f, success) -> np.ndarray:
+        """Count and record the objectives f of the rows X (all of them fit the budget)."""
+        take = len(X)
+        f = np.array(f, dtype=float).reshape(take)  # ours, not a view
+        if success is not None and self.first_success is None and np.any(success):
+            self.first_success = self.nfev + int(np.argmax(success)) + 1
         nan = np.isnan(f)
         if nan.any():  # a NaN objective never counts as best
             f = np.where(nan, np.inf, f)
@@ -263,9 +290,94 @@ class Budget:
         if f[k] < self.best_f:
             self.best_f, self.best_x = float(f[k]), X[k].copy()
         self.nfev += take
+        return f
+
+    def evaluate(self, X) -> np.ndarray:
+        X = self._checked(X)
+        take = min(len(X), self.remaining)
+        t0 = time.perf_counter()
+        f, success = self._objective(X[:take])
+        self.eval_time += time.perf_counter() - t0
+        f = self._record(X[:take], f, success)
         if take < len(X):
             raise BudgetExhausted
         return f
+
+    # -- derivatives, charged ---------------------------------------------------
+    @property
+    def gradient_available(self) -> bool:
+        """Whether the problem has exact gradients (a batched adjoint or a symbolic objective)."""
+        try:
+            return self._derivatives().available
+        except SolverError:
+            return False
+
+    def _need(self, hessian: bool = False):
+        """The run's derivatives, refused (before any charge) when the problem has none."""
+        d = self._derivatives()
+        if not d.available or (hessian and not d.symbolic):
+            raise SolverError(f"{'an exact Hessian' if hessian else 'a gradient'} needs a problem with a symbolic "
+                              "(CasADi) objective (casadi_objective, a casadi.Function x -> f)"
+                              + ("" if hessian else " or a batched value_and_gradient"))
+        return d
+
+    def value_and_gradient(self, X, cost: int) -> tuple[np.ndarray, np.ndarray]:
+        """Objectives (counted and recorded like ``evaluate``) and their gradients,
+        (pop,) and (pop, dim); each gradient is charged ``cost`` further
+        evaluations. Rows beyond the budget are not evaluated."""
+        X = self._checked(X)
+        cost = self._cost(cost)
+        self._need()
+        take = min(len(X), self.remaining)
+        t0 = time.perf_counter()
+        (f, success), G = self._value_and_gradient(X[:take])
+        self.eval_time += time.perf_counter() - t0
+        f = self._record(X[:take], f, success)
+        if take < len(X):
+            raise BudgetExhausted
+        self.charge(cost * take)
+        return f, np.asarray(G, dtype=float).reshape(take, self.dim)
+
+    def gradient(self, X, cost: int) -> np.ndarray:
+        """Gradients of the objective at the rows of X (pop, dim), each charged
+        ``cost`` evaluations (no value is recorded)."""
+        X = self._checked(X)
+        d = self._need()
+        self.charge(self._cost(cost) * len(X))
+        t0 = time.perf_counter()
+        G = d.gradient(X)
+        self.eval_time += time.perf_counter() - t0
+        return np.asarray(G, dtype=float).reshape(len(X), self.dim)
+
+    def hessian(self, x, cost: int) -> np.ndarray:
+        """The exact Hessian (dim, dim) of the objective at x, charged ``cost`` evaluations."""
+        x = self._checked(x)[0]
+        d = self._need(hessian=True)
+        self.charge(self._cost(cost))
+        t0 = time.perf_counter()
+        H = d.hessian(x)
+        self.eval_time += time.perf_counter() - t0
+        return H
+
+    def limits(self) -> "BudgetLimits | None":
+        """The problem's limits as constraints g(x) <= 0 (planning problems with
+        limits), or None."""
+        d = self._derivatives()
+        return None if d.limits is None else BudgetLimits(self, d.limits)
+
+    @property
+    def prices(self) -> dict[str, int]:
+        """What a derivative costs, in evaluations: ``gradient`` (one gradient,
+        beside its value) and ``hessian``. The problem's ``derivative_prices`` when
+        it declares them (measured; see docs/solvers.md), else the cheap-gradient
+        bound: a gradient at most 4 evaluations, a Hessian 4 per dimension."""
+        return self._derivatives().prices
+
+    @staticmethod
+    def _cost(cost) -> int:
+        if isinstance(cost, bool) or not isinstance(cost, int | np.integer) or cost < 0:
+            raise SolverError(f"a derivative's charge must be a whole number of evaluations >= 0, got {cost!r}")
+        return int(cost)
 
     def charge(self, n: int) -> None:
         """Count ``n`` evaluations' worth of work that yields no objective value
@@ -273,6 +385,8 @@ class Budget:
         n = int(n)
         if n < 0:
             raise SolverError("cannot charge a negative number of evaluations")
+        if n == 0:
+            return
         if self.remaining <= 0:
             raise BudgetExhausted
         take = min(n, self.remaining)
@@ -282,8 +396,8 @@ class Budget:
             raise BudgetExhausted
 
     def add_objective_time(self, seconds: float) -> None:
-        """Count time spent on the objective outside ``evaluate`` (e.g. its AD
-        gradient), so that it is not reported as solver overhead."""
+        """Count time spent on the objective outside the Budget's own calls, so
+        that it is not reported as solver overhead."""
         self.eval_time += float(seconds)
 
     def log_iteration(self, **extra) -> None:
@@ -294,6 +408,36 @@ class Budget:
     def trace(self) -> np.ndarray:
         """Best-so-far objective after every evaluation."""
         return self._trace[: self.nfev].copy()
+
+
+class BudgetLimits:
+    """A planning problem's limits as IPOPT constraints, through the Budget:
+    ``rows``, ``integrates`` (rows through the attitude integration),
+    ``value(x)`` -> (f, g), one counted evaluation (recorded with the penalty;
+    f the unpenalised symbolic objective, g the constraints), and
+    ``derivatives(x, cost)`` -> (grad f, nonzeros of dg/dx in the order of
+    ``sparsity``), charged ``cost``."""
+
+    def __init__(self, budget: Budget, limits):
+        self._budget, self._limits = budget, limits
+        self.rows, self.integrates = limits.rows, limits.integrates
+        self._fg, self._jacobian = limits.fg(), limits.derivatives()
+        self.sparsity = limits.sparsity
+
+    def value(self, x) -> tuple[float, np.ndarray]:
+        self._budget.evaluate(x)
+        t0 = time.perf_counter()
+        f, g = self._fg(np.asarray(x, dtype=float).reshape(-1))
+        self._budget.eval_time += time.perf_counter() - t0
+        return float(f), np.asarray(g, dtype=float).reshape(self.rows)
+
+    def derivatives(self, x, cost: int) -> tuple[np.ndarray, np.ndarray]:
+        x = self._budget._checked(x)[0]
+        self._budget.charge(Budget._cost(cost))
+        t0 = time.perf_counter()
+        grad, nz = self._jacobian(x)
+        self._budget.eval_time += time.perf_counter() - t0
+        return np.asarray(grad, dtype=float).reshape(-1), np.asarray(nz, dtype=float).reshape(-1)
 
 
 def minimize(problem, solver: str = "de", budget: int = 10_000, seed: int | np.random.SeedSequence | None = 0,

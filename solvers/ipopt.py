@@ -1,12 +1,12 @@
 """IPOPT with exact derivatives from the problem's CasADi objective, multi-start.
 
-The problem must offer ``casadi_objective`` (a CasADi Function x -> f). IPOPT
-works on z in the unit box, x = lower + z (upper - lower). Every objective
-value IPOPT sees comes from ``problem.evaluate`` (so the framework counts and
-records it); the gradient comes from the symbolic objective by reverse-mode AD
-and is charged to the budget as ``gradient_cost`` evaluations; an exact Hessian
-(``hessian='exact'``) is charged as ``dim * gradient_cost``. Starts are drawn
-uniformly in the box from ``rng`` until the budget is spent.
+The problem must have exact gradients (a batched ``value_and_gradient``, or
+``casadi_objective``, a CasADi Function x -> f). IPOPT works on z in the unit
+box, x = lower + z (upper - lower). Everything IPOPT sees is bought from the
+Budget: every value is a counted ``problem.evaluate``, each gradient is charged
+``gradient_cost`` evaluations and an exact Hessian (``hessian='exact'``)
+``hessian_cost``. Starts are drawn uniformly in the box from ``rng`` until the
+budget is spent.
 
 A planning problem with limits (``sbms_bench.symbolic.limit_constraints`` is not
 None) is solved with the limits as IPOPT constraints g(x) <= 0 (``constraints=True``):
@@ -21,155 +21,43 @@ IPOPT minimises the penalised objective, with the gradient of
 
 from __future__ import annotations
 
-import atexit
-import os
-import shutil
-import tempfile
-import time
-
 import casadi as ca
 import numpy as np
 
-from sbms_bench import symbolic
 from sbms_bench.solvers import BudgetExhausted, SolverError, register_solver
 
 # IPOPT's per-iteration record (solver.stats()['iterations']) copied into the history
 _STATS = ("inf_pr", "inf_du", "mu", "d_norm", "regularization_size", "alpha_pr", "alpha_du")
 
 
-_GRADIENTS: dict[int, tuple] = {}
-
-
-def _compiled(name: str, x: ca.MX, outputs: list, flag: str = "-O2") -> ca.Function:
-    """Function x -> outputs, compiled to C when a C compiler is available
-    (SBMS_BENCH_JIT=0: CasADi's virtual machine), in a temporary folder."""
-    if os.environ.get("SBMS_BENCH_JIT", "1") != "0" and shutil.which("gcc"):
-        try:
-            folder = tempfile.mkdtemp(prefix="sbms_bench_jit_")  # never the user's working directory
-            atexit.register(shutil.rmtree, folder, ignore_errors=True)
-            fn = ca.Function(name, [x], outputs, {
-                "jit": True, "compiler": "shell", "jit_cleanup": False, "jit_name": f"sbms_{name}",
-                "jit_options": {"flags": [flag], "verbose": False, "directory": folder, "cleanup": False}})
-            fn(np.zeros(x.numel()))  # compile now, not inside IPOPT's callback
-            return fn
-        except RuntimeError:
-            pass
-    return ca.Function(name, [x], outputs)
-
-
-def _gradient_function(objective: ca.Function) -> ca.Function:
-    """The AD gradient of ``objective``, compiled to C once per process when a C
-    compiler is available (3x faster on paper-6dof, identical values; set
-    SBMS_BENCH_JIT=0 to use CasADi's virtual machine instead)."""
-    key = id(objective)
-    if key not in _GRADIENTS:
-        x = ca.MX.sym("x", objective.numel_in(0))
-        fn = _compiled("gradient", x, [ca.gradient(objective(x), x)])
-        _GRADIENTS[key] = (objective, fn)  # keeps the objective alive, so its id stays unique
-    return _GRADIENTS[key][1]
-
-
-class _Limits:
-    """What ipopt needs of a planning problem's limits, built once per problem:
-    the constraint rows, x -> (f, g) and x -> (grad f, nonzeros of dg/dx), both
-    compiled like the gradient, and the penalised objective for constraints=False."""
-
-    def __init__(self, problem, constraints: ca.Function):
-        self.problem = problem  # kept alive: the cache is keyed by its id
-        self.layout = symbolic.limit_layout(problem)
-        self.rows = constraints.numel_out(0)
-        # rows through the attitude integration make the Jacobian cost dim forward sweeps
-        self.integrates = any(name == "attitude_deviation" for name, _, _ in self.layout)
-        self.constraints = constraints
-        self._fg = self._derivatives = self._penalised = None
-        self.sparsity = None
-
-    def fg(self) -> ca.Function:
-        if self._fg is None:
-            x = ca.MX.sym("x", self.problem.dim)
-            self._fg = _compiled("limited_fg", x, [self.problem.casadi_objective(x), self.constraints(x)])
-        return self._fg
-
-    def derivatives(self) -> ca.Function:
-        """x -> (grad f (dim), nonzeros of dg/dx in the column-major order of ``sparsity``)."""
-        if self._derivatives is None:
-            x = ca.MX.sym("x", self.problem.dim)
-            f, g = self.problem.casadi_objective(x), self.constraints(x)
-            if self.integrates:  # one forward sweep of dim directions gives both (cheaper than two)
-                jac = ca.jacobian(ca.vertcat(f, g), x)
-                grad, jac_g = ca.densify(jac[0, :]).T, jac[1:, :]
-            else:  # cheap closed-form rows: reverse mode for f, the rows' own (sparse) Jacobian
-                grad, jac_g = ca.gradient(f, x), ca.jacobian(g, x)
-            self.sparsity = jac_g.sparsity()
-            # -O0: the dim-direction sweep takes 4 s to compile at -O0 (31 ms per call on
-            # paper-6dof-limited), 32 s at -O2 (13 ms), against 95 ms in the virtual machine
-            self._derivatives = _compiled("limited_jacobian", x, [grad, jac_g.nz[:]],
-                                          "-O0" if self.integrates else "-O2")
-        return self._derivatives
-
-    def penalised(self) -> ca.Function:
-        if self._penalised is None:
-            self._penalised = symbolic.penalised_objective(self.problem)
-        return self._penalised
-
-
-_LIMITS: dict[int, tuple] = {}
-
-
-def _limits(problem) -> _Limits | None:
-    """The limits of a planning problem as constraints, or None (no limits, or not
-    a planning problem: no ``spec`` and ``traj``)."""
-    if not (hasattr(problem, "spec") and hasattr(problem, "traj")):
-        return None
-    key = id(problem)
-    if key not in _LIMITS or _LIMITS[key][0] is not problem:
-        fn = symbolic.limit_constraints(problem)
-        _LIMITS[key] = (problem, None if fn is None else _Limits(problem, fn))
-    return _LIMITS[key][1]
-
-
 class _Run:
     """State shared by the callbacks of one ``ipopt`` run: the budget, the
-    scaling, the symbolic derivatives and what stopped the current start."""
+    scaling, the charges and what stopped the current start."""
 
     def __init__(self, problem, hessian: str, gradient_cost: int, stall_iter: int, constraints: bool = True,
-                 jacobian_cost: int = 2):
-        objective = getattr(problem.problem, "casadi_objective", None)
-        if not isinstance(objective, ca.Function):
-            raise SolverError("ipopt needs a problem with a symbolic (CasADi) objective: "
-                              f"{problem.problem!r} has no casadi_objective "
-                              "(a casadi.Function x -> f); use a derivative-free solver instead")
+                 jacobian_cost: int = 2, hessian_cost: int = -1):
+        if not problem.gradient_available:
+            raise SolverError("ipopt needs exact gradients: the problem has neither value_and_gradient nor a "
+                              "symbolic (CasADi) objective (casadi_objective, a casadi.Function x -> f); "
+                              "use a derivative-free solver instead")
         d = problem.dim
-        if objective.n_in() != 1 or objective.n_out() != 1 or objective.numel_in(0) != d \
-                or objective.numel_out(0) != 1:
-            raise SolverError(f"ipopt: casadi_objective must map x[{d}] to a scalar, got {objective}")
         self.problem, self.dim = problem, d
         self.lower, self.scale = np.array(problem.lower), np.array(problem.upper) - np.array(problem.lower)
-        self.gradient_cost = gradient_cost
+        # -1: the problem's price (Budget.prices: measured for planning problems)
+        self.gradient_cost = problem.prices["gradient"] if gradient_cost < 0 else gradient_cost
+        self.hessian_cost = problem.prices["hessian"] if hessian_cost < 0 else hessian_cost
         self.stall_iter = stall_iter
-        self.hessian_cost = d * gradient_cost
-        limits = _limits(problem.problem)
-        self.limits = limits if constraints else None  # None: IPOPT sees the bounds only
-        if limits is not None and not constraints:
-            objective = limits.penalised()  # the penalty's gradient too: IPOPT's values include it
+        self.hess = hessian == "exact"
+        self.clipped = 0  # points of this start whose x needed the rounding clip (see point)
+        self.limits = problem.limits() if constraints else None  # None: IPOPT sees the bounds only
         if self.limits is not None:
-            if hessian == "exact":
+            if self.hess:
                 raise SolverError("ipopt: hessian='exact' is not available with constraints (it would need the "
                                   "constraints' second derivatives); use hessian='limited-memory', or "
                                   "constraints=False to minimise the penalised objective")
-            self.fg, self.derivative_fn = limits.fg(), limits.derivatives()
-            self.rows, self.sparsity = limits.rows, limits.sparsity
+            self.rows, self.sparsity = self.limits.rows, self.limits.sparsity
             self.columns = np.array(self.sparsity.get_col(), dtype=int)
-            self.derivative_cost = gradient_cost + (jacobian_cost * d if limits.integrates else 0)
-            self.hess = None
-            self.new_start()
-            return
-        self.gradient = _gradient_function(objective)
-        if hessian == "exact":
-            x = ca.MX.sym("x", d)
-            self.hess = ca.Function("hessian", [x], [ca.hessian(objective(x), x)[0]])
-        else:
-            self.hess = None
+            self.derivative_cost = self.gradient_cost + (jacobian_cost * d if self.limits.integrates else 0)
         self.new_start()
 
     def new_start(self):
@@ -179,14 +67,22 @@ class _Run:
         self.error = None
         self.stalled = False  # set when the iterate stopped moving: the start ends
         self.still, self.last_nfev = 0, -1
+        self.clipped = 0
 
     def point(self, z) -> tuple[bytes, np.ndarray]:
-        """(cache key, x) of IPOPT's z."""
+        """(cache key, x) of IPOPT's z: x = lower + z (upper - lower).
+
+        IPOPT keeps its iterates inside [0, 1] (bound_relax_factor = 0), but
+        lower + z * scale can round one ulp past a bound, which ``evaluate``
+        refuses: x is then clipped into the box. That is the only clip (z itself
+        is never clipped); every clipped point is counted in ``clipped`` (the
+        start's last history row), so none goes unseen."""
         z = np.frombuffer(z, dtype=float)
-        # IPOPT keeps iterates strictly inside [0, 1] (bound_relax_factor = 0); the
-        # clip only guards the last bit of rounding in lower + z * scale.
-        x = np.clip(self.lower + np.clip(z, 0.0, 1.0) * self.scale, self.problem.lower, self.problem.upper)
-        return x.tobytes(), x  # keyed by x: z a few ulps apart can round to the same x
+        x = self.lower + z * self.scale
+        inside = np.clip(x, self.problem.lower, self.problem.upper)
+        if not np.array_equal(inside, x):
+            self.clipped += 1
+        return inside.tobytes(), inside  # keyed by x: z a few ulps apart can round to the same x
 
     def guarded(self, cache, z, compute, fail):
         """``compute(x)`` at the point z (IPOPT's buffer), once per point of a start;
@@ -207,43 +103,25 @@ class _Run:
                 return fail
         return cache[key]
 
-    # -- what the callbacks compute -----------------------------------------
+    # -- what the callbacks compute (every one through the Budget, charged) ---
     def value(self, x) -> float:
         return float(self.problem.evaluate(x[None, :])[0])
 
     def grad(self, x) -> np.ndarray:
-        self.problem.charge(self.gradient_cost)
-        start = time.perf_counter()
-        g = np.asarray(self.gradient(x), dtype=float).reshape(self.dim) * self.scale
-        self.problem.add_objective_time(time.perf_counter() - start)
-        return g
+        return self.problem.gradient(x[None, :], self.gradient_cost)[0] * self.scale
 
     def value_and_limits(self, x) -> tuple[float, np.ndarray]:
         """(f, g) for IPOPT at a point that ``problem.evaluate`` counts and records
         (with the penalty): f the unpenalised symbolic objective, g the constraints."""
-        self.problem.evaluate(x[None, :])
-        start = time.perf_counter()
-        f, g = self.fg(x)
-        out = float(f), np.asarray(g, dtype=float).reshape(self.rows)
-        self.problem.add_objective_time(time.perf_counter() - start)
-        return out
+        return self.limits.value(x)
 
     def limit_derivatives(self, x) -> tuple[np.ndarray, np.ndarray]:
         """(df/dz, nonzeros of dg/dz): one charge of ``derivative_cost``."""
-        self.problem.charge(self.derivative_cost)
-        start = time.perf_counter()
-        grad, nz = self.derivative_fn(x)
-        out = (np.asarray(grad, dtype=float).reshape(self.dim) * self.scale,
-               np.asarray(nz, dtype=float).reshape(-1) * self.scale[self.columns])
-        self.problem.add_objective_time(time.perf_counter() - start)
-        return out
+        grad, nz = self.limits.derivatives(x, self.derivative_cost)
+        return grad * self.scale, nz * self.scale[self.columns]
 
     def hessian(self, x) -> np.ndarray:
-        self.problem.charge(self.hessian_cost)
-        start = time.perf_counter()
-        h = np.asarray(self.hess(x), dtype=float) * np.outer(self.scale, self.scale)
-        self.problem.add_objective_time(time.perf_counter() - start)
-        return h
+        return self.problem.hessian(x, self.hessian_cost) * np.outer(self.scale, self.scale)
 
 
 def _dense(rows, cols):
@@ -301,7 +179,7 @@ class _Gradient(_BufferCallback):
     def __init__(self, run: _Run):
         ca.Callback.__init__(self)
         self.run = run
-        self.hessian = _Hessian(run) if run.hess is not None else None  # kept alive here
+        self.hessian = _Hessian(run) if run.hess else None  # kept alive here
         self.construct("ipopt_gradient", {})
 
     def get_n_in(self):
@@ -478,16 +356,19 @@ class _Iterations(_BufferCallback):
     "ipopt",
     description="IPOPT (CasADi) with exact AD gradients, scaled to the unit box, multi-start",
     limits={"max_iter": (1, None), "tol": (1e-16, 1.0), "hessian": ("limited-memory", "exact"),
-            "gradient_cost": (0, None), "stall_iter": (1, None), "jacobian_cost": (0, None)},
+            "gradient_cost": (-1, None), "stall_iter": (1, None), "jacobian_cost": (0, None),
+            "hessian_cost": (-1, None)},
 )
-def ipopt(problem, rng, max_iter=200, tol=1e-10, hessian="limited-memory", gradient_cost=4, stall_iter=5,
-          constraints=True, jacobian_cost=2):
+def ipopt(problem, rng, max_iter=200, tol=1e-10, hessian="limited-memory", gradient_cost=-1, stall_iter=5,
+          constraints=True, jacobian_cost=2, hessian_cost=-1):
     """Multi-start IPOPT on the problem's CasADi objective, in the unit box.
 
     ``max_iter`` and ``tol`` are IPOPT's, per start. ``hessian``: 'limited-memory'
     (L-BFGS from the gradients, the default) or 'exact' (AD through the symbolic
     objective; slow on the planning problems). ``gradient_cost``: evaluations
-    charged per gradient (an exact Hessian costs dim * gradient_cost).
+    charged per gradient; ``hessian_cost``: per exact Hessian; -1 (the default)
+    charges the problem's price (``Budget.prices``: what they cost, measured, on
+    planning problems; docs/solvers.md).
     ``stall_iter``: a start also ends after this many IPOPT iterations in a row
     that evaluated no new point (the iterate has stopped moving).
     ``constraints``: on a planning problem with limits, pass them to IPOPT as
@@ -496,8 +377,9 @@ def ipopt(problem, rng, max_iter=200, tol=1e-10, hessian="limited-memory", gradi
     evaluations charged per column of the constraints' Jacobian when its rows go
     through the attitude integration (dim columns, one forward sweep each).
     """
-    run = _Run(problem, hessian, gradient_cost, stall_iter, constraints, jacobian_cost)
+    run = _Run(problem, hessian, gradient_cost, stall_iter, constraints, jacobian_cost, hessian_cost)
     iterations = _Iterations(run)
+    charges = {"gradient_charge": run.gradient_cost, **({"hessian_charge": run.hessian_cost} if run.hess else {})}
     z = ca.MX.sym("z", problem.dim)
     options = {
         "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
@@ -535,6 +417,8 @@ def ipopt(problem, rng, max_iter=200, tol=1e-10, hessian="limited-memory", gradi
         if iterations.rows:  # IPOPT's own status is meaningless once the callbacks return NaN
             iterations.rows[-1]["status"] = ("budget spent" if spent else "stalled" if run.stalled
                                              else stats.get("return_status", ""))
+            iterations.rows[-1]["clipped"] = run.clipped
+            iterations.rows[-1].update(charges)
         if spent:  # IPOPT swallowed it (or the budget ran out exactly): tell the framework
             raise BudgetExhausted
         if problem.nfev == before:

@@ -145,8 +145,8 @@ def test_budget_never_exceeded_and_framework_knows(hessian, budget):
 
 @pytest.mark.parametrize("hessian", ["limited-memory", "exact"])
 def test_gradient_and_hessian_charges(monkeypatch, hessian):
-    """nfev = real evaluations + gradient_cost per gradient (+ dim * gradient_cost
-    per exact Hessian); only the very last charge may be cut short by the budget."""
+    """nfev = real evaluations + gradient_cost per gradient (+ hessian_cost per
+    exact Hessian); only the very last charge may be cut short by the budget."""
     counts = {"grad": 0, "hessian": 0}
     for name in counts:
         original = getattr(_Run, name)
@@ -157,12 +157,14 @@ def test_gradient_and_hessian_charges(monkeypatch, hessian):
 
         monkeypatch.setattr(_Run, name, counted)
     p = Counting(sbms_bench.get_problem("rastrigin", dim=4))
-    cost = 7
-    r = minimize(p, "ipopt", budget=3000, seed=0, hessian=hessian, gradient_cost=cost)
+    cost, hcost = 7, 23
+    r = minimize(p, "ipopt", budget=3000, seed=0, hessian=hessian, gradient_cost=cost, hessian_cost=hcost)
     assert counts["grad"] > 10
     assert (counts["hessian"] > 10) == (hessian == "exact")
-    charged = p.count + cost * counts["grad"] + 4 * cost * counts["hessian"]
-    assert charged - 4 * cost <= r.nfev <= charged
+    charged = p.count + cost * counts["grad"] + hcost * counts["hessian"]
+    assert charged - hcost <= r.nfev <= charged
+    last = r.history["iterations"].dropna(subset=["status"]).iloc[-1]
+    assert last["gradient_charge"] == cost and (hessian != "exact" or last["hessian_charge"] == hcost)
     # every point is evaluated once: a repeat would be wasted budget
     points = np.concatenate(p.points)
     assert len(np.unique(points, axis=0)) == len(points)
@@ -197,11 +199,11 @@ def test_same_seed_identical_different_seed_different():
 def test_problem_without_symbolic_form_is_refused():
     p = NoSymbolic()
     p.evaluate = lambda X: pytest.fail("a problem without a symbolic form must not be evaluated")
-    with pytest.raises(SolverError, match=r"ipopt needs a problem with a symbolic \(CasADi\) objective"):
+    with pytest.raises(SolverError, match=r"ipopt needs exact gradients: the problem has neither value_and_gradient nor a symbolic \(CasADi\) objective"):
         minimize(p, "ipopt", budget=100)
 
 
-@pytest.mark.parametrize("bad", [{"hessian": "bfgs"}, {"gradient_cost": -1}, {"max_iter": 0}, {"tol": 0.0},
+@pytest.mark.parametrize("bad", [{"hessian": "bfgs"}, {"gradient_cost": -2}, {"hessian_cost": -2}, {"max_iter": 0}, {"tol": 0.0},
                                  {"max_itr": 10}, {"stall_iter": 0}, {"constraints": "yes"},
                                  {"jacobian_cost": -1}])
 def test_bad_hyperparameters(bad):
@@ -247,7 +249,7 @@ def test_a_start_ends_when_the_iterate_stops_moving(paper):
 
 from sbms_bench.symbolic import (LIMIT_MARGIN, limit_constraints, limit_layout,  # noqa: E402
                                  penalised_objective)
-from sbms_solvers.ipopt import _limits  # noqa: E402
+from sbms_bench.derivatives import limits as _limits  # noqa: E402
 from test_readings import B_QGA  # noqa: E402  (the paper's published b_QGA: infeasible here)
 
 

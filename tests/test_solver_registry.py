@@ -163,3 +163,65 @@ def test_external_plugin_package_is_found_through_its_entry_point(tmp_path):
                          check=True).stdout.split()
     assert float(out[0]) < 1e-6 and int(out[1]) == 3000
     assert "tiny-pattern" not in available_solvers()  # installed into its own folder only
+
+
+def test_budget_keeps_the_raw_problem_out_of_reach():
+    """No public attribute of the Budget is (or holds) the problem: every
+    evaluation a solver makes goes through the counted ``evaluate``."""
+    import sbms_bench
+
+    problem = sbms_bench.get_problem("sphere", dim=3)
+    tracked = Budget(problem, 10)
+    assert not hasattr(tracked, "problem")
+    for name in dir(tracked):
+        if name.startswith("_") or name in ("prices", "gradient_available"):
+            continue
+        value = getattr(tracked, name)
+        assert value is not problem and getattr(value, "__self__", tracked) is tracked, name
+        assert problem not in getattr(value, "__dict__", {}).values(), name
+
+
+def test_budget_sells_gradients_and_hessians_at_their_price():
+    import sbms_bench
+
+    problem = sbms_bench.get_problem("rosenbrock", dim=3)
+    tracked = Budget(problem, 100)
+    assert tracked.gradient_available
+    assert tracked.prices == {"gradient": 4, "hessian": 12}  # the cheap-gradient bound: no declared prices
+    X = np.array([[0.5, -0.25, 1.0], [1.0, 1.0, 1.0]])
+    f, G = tracked.value_and_gradient(X, cost=3)
+    np.testing.assert_array_equal(f, problem.evaluate(X))
+    x, y, z = X[0]
+    exact = [-400 * x * (y - x * x) - 2 * (1 - x), 200 * (y - x * x) - 400 * y * (z - y * y) - 2 * (1 - y),
+             200 * (z - y * y)]
+    np.testing.assert_allclose(G[0], exact, rtol=1e-12)
+    np.testing.assert_allclose(G[1], 0.0, atol=1e-12)  # the minimum
+    assert tracked.nfev == 2 + 2 * 3 and tracked.best_f == 0.0
+    np.testing.assert_allclose(tracked.gradient(X[:1], cost=5), G[:1], rtol=1e-15)
+    H = tracked.hessian(X[1], cost=10)
+    np.testing.assert_allclose(H, [[802, -400, 0], [-400, 1002, -400], [0, -400, 200]], rtol=1e-12)
+    assert tracked.nfev == 8 + 5 + 10
+    assert tracked.trace()[-1] == 0.0 and len(tracked.trace()) == 23
+    with pytest.raises(SolverError, match="outside the bounds"):
+        tracked.gradient(np.full((1, 3), 99.0), cost=1)
+    with pytest.raises(SolverError, match="whole number"):
+        tracked.gradient(X[:1], cost=-1)
+    with pytest.raises(BudgetExhausted):
+        tracked.value_and_gradient(X, cost=100)
+    assert tracked.nfev == 100
+
+
+def test_budget_without_derivatives_says_so():
+    class Problem:
+        dim, lower, upper = 2, np.zeros(2), np.ones(2)
+
+        def evaluate(self, X):
+            return X.sum(axis=1)
+
+    tracked = Budget(Problem(), 10)
+    assert not tracked.gradient_available
+    with pytest.raises(SolverError, match="symbolic"):
+        tracked.gradient(np.full((1, 2), 0.5), cost=1)
+    with pytest.raises(SolverError, match="Hessian"):
+        tracked.hessian(np.full(2, 0.5), cost=1)
+    assert tracked.nfev == 0  # refused before any charge

@@ -279,12 +279,38 @@ def cmd_animate(args) -> int:
     return 0
 
 
+def _polished(problem, x: np.ndarray, evaluations: int) -> tuple[np.ndarray, dict]:
+    """x polished by L-BFGS-B on the exact gradient within ``evaluations`` (charged)."""
+    from .polish import polish
+    from .solvers import Budget, SolverError
+
+    if evaluations < 1:
+        raise UsageError(f"--polish: must be at least 1 evaluation, got {evaluations}")
+    if not (np.all(x >= problem.lower) and np.all(x <= problem.upper)):
+        raise UsageError("--x: a point to polish must lie inside the problem's bounds")
+    budget = Budget(problem, evaluations)
+    try:
+        budget.evaluate(x[None, :])
+        info = polish(budget, x)
+    except SolverError as exc:
+        raise UsageError(f"--polish: {exc}") from None
+    return budget.best_x, {**info, "x": budget.best_x.tolist()}
+
+
 def cmd_evaluate(args) -> int:
     problem = get_problem(args.problem)
     x = _parse_x(args.x, problem.dim)
+    polished = None
+    if args.polish is not None:
+        x, polished = _polished(problem, x, args.polish)
+        if not args.json:
+            print(f"polished in {polished['evaluations']} evaluations ({polished['message']}): "
+                  f"{polished['from']:.10g} -> {polished['to']:.10g}")
+            print("x: " + ",".join(repr(float(v)) for v in x))
     if not hasattr(problem, "evaluate_full"):
         value = float(problem.evaluate(x[None, :])[0])
-        print(json.dumps({"objective": value}) if args.json else f"objective: {value!r}")
+        extra = {"polish": polished} if polished else {}
+        print(json.dumps({"objective": value, **extra}) if args.json else f"objective: {value!r}")
         return 0
     r = problem.evaluate_full(x[None, :])
     out = {
@@ -301,6 +327,7 @@ def cmd_evaluate(args) -> int:
         "integration_error_estimate_rad": float(r["integration_error_estimate"][0]),
         "steps": int(r["steps"][0]),
         "plan": problem.plan_metrics(x) if hasattr(problem, "plan_metrics") else None,
+        **({"polish": polished} if polished else {}),
     }
     if args.json:
         print(json.dumps(out, indent=2))
@@ -480,6 +507,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("problem", metavar="PROBLEM", help="registered name or problem file")
     p.add_argument("--x", required=True, help=help_x)
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.add_argument("--polish", type=int, metavar="N",
+                   help="first polish x by L-BFGS-B on the exact gradient within N evaluations (gradients "
+                        "charged at the problem's price), then report the polished point")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("simulate", help="write the time series of one solution as CSV",

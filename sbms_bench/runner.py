@@ -43,7 +43,7 @@ def execute(run: Run) -> dict:
                     "digest": run.problem.digest, "dim": run.problem.dim},
         "solver": {"name": run.solver.name, "options": run.solver.options,
                    "hyperparameters": run.solver.hyperparameters, "hash": run.solver.hash,
-                   "label": run.solver.label},
+                   "label": run.solver.label, **({"polish": run.solver.polish} if run.solver.polish else {})},
         "repetition": run.repetition, "seed": str(run.seed), "suite_seed": run.suite_seed, "budget": run.budget,
     }
     start = time.perf_counter()
@@ -53,7 +53,7 @@ def execute(run: Run) -> dict:
             # the worker resolved another problem (another file, code or arithmetic): never store it as this run
             raise RuntimeError(f"problem digest {problem.digest} on this worker differs from {run.problem.digest} "
                                f"where the suite was read; the problem does not resolve to the same bits here")
-        result = minimize(problem, run.solver.name, budget=run.budget, seed=run.seed,
+        result = minimize(problem, run.solver.name, budget=run.budget, seed=run.seed, polish=run.solver.polish,
                           **run.solver.hyperparameters)
         iterations = result.history["iterations"]
         record.update({
@@ -62,6 +62,8 @@ def execute(run: Run) -> dict:
             "wall_time": float(result.wall_time), "eval_time": float(result.eval_time),
             "trace": _trace_points(result.history["best"]), "first_success": result.history.get("first_success"),
             "iterations": iterations[["iteration", "nfev", "best", "time"]].to_numpy().tolist(),
+            **({"polish": {k: (float(v) if k in ("from", "to") else v) for k, v in result.polish.items()}}
+               if "polish" in result else {}),
         })
         if hasattr(problem, "evaluate_full"):
             full = problem.evaluate_full(np.asarray(result.x)[None, :])

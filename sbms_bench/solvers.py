@@ -441,7 +441,7 @@ class BudgetLimits:
 
 
 def minimize(problem, solver: str = "de", budget: int = 10_000, seed: int | np.random.SeedSequence | None = 0,
-             **hyperparameters) -> OptimizeResult:
+             polish: int = 0, **hyperparameters) -> OptimizeResult:
     """Run one solver on one problem within ``budget`` evaluations.
 
     Parameters
@@ -456,6 +456,10 @@ def minimize(problem, solver: str = "de", budget: int = 10_000, seed: int | np.r
     seed : int or SeedSequence
         Seeds the run's own ``numpy.random.Generator``; the same seed gives a
         bitwise identical result.
+    polish : int
+        Evaluations of ``budget`` kept back from the solver for a gradient polish
+        of its best point (:mod:`sbms_bench.polish`: L-BFGS-B on the exact
+        gradient, every value counted, every gradient charged); 0: none.
     **hyperparameters
         Validated against the solver's signature.
 
@@ -467,7 +471,9 @@ def minimize(problem, solver: str = "de", budget: int = 10_000, seed: int | np.r
         ``best`` — best-so-far after every evaluation —, ``iterations`` — a
         pandas DataFrame with one row per generation/iteration — and, for planning
         problems, ``first_success`` — the evaluation that first met the task's
-        success tolerances, or None).
+        success tolerances, or None). With ``polish``, also ``polish``: where
+        it started and ended, the evaluations it used and why it ended; its
+        iterations carry ``phase = "polish"``.
     """
     import pandas as pd
 
@@ -485,23 +491,39 @@ def minimize(problem, solver: str = "de", budget: int = 10_000, seed: int | np.r
     if missing:
         hint = f": {info.install}" if info.install else ""
         raise SolverError(f"solver {info.name!r} needs {', '.join(missing)}, which is not installed{hint}")
+    if isinstance(polish, bool) or not isinstance(polish, int | np.integer) or not 0 <= polish < budget:
+        raise SolverError(f"polish must be a whole number of evaluations in [0, budget), got {polish!r}")
     params = info.validate(hyperparameters)
     rng = np.random.default_rng(seed)
     tracked = Budget(problem, int(budget))
+    if polish and not tracked.gradient_available:
+        raise SolverError("polish needs exact gradients: the problem has neither value_and_gradient nor a "
+                          "symbolic (CasADi) objective")
+    tracked.budget -= int(polish)  # the solver's share; the trace is sized for the whole budget
     start = time.perf_counter()
     message = "solver finished"
     try:
         info.function(tracked, rng, **params)
     except BudgetExhausted:
         message = "evaluation budget spent"
-    wall = time.perf_counter() - start
     if tracked.nfev == 0:
         raise SolverError(f"solver {solver!r} evaluated nothing")
     if not tracked.iterations or tracked.iterations[-1]["nfev"] != tracked.nfev:
         tracked.log_iteration()
+    polished = None
+    if polish:
+        from .polish import polish as run_polish
+
+        tracked.budget += int(polish)
+        polished = run_polish(tracked, tracked.best_x)
+        message = f"{message}; {polished['message']}"
+        if tracked.iterations[-1]["nfev"] != tracked.nfev:
+            tracked.log_iteration(phase="polish")
+    wall = time.perf_counter() - start
     return OptimizeResult(
         x=tracked.best_x, fun=tracked.best_f, nfev=tracked.nfev, nit=len(tracked.iterations), success=True,
         message=message, wall_time=wall, eval_time=tracked.eval_time, solver=info.name, hyperparameters=params,
         history={"best": tracked.trace(), "iterations": pd.DataFrame(tracked.iterations),
                  "first_success": tracked.first_success},
+        **({"polish": polished} if polished is not None else {}),
     )

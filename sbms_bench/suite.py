@@ -60,14 +60,16 @@ class SolverEntry:
     name: str
     options: dict  # as given in the suite
     hyperparameters: dict  # complete, defaults filled in
+    polish: int = 0  # evaluations kept back for a gradient polish (minimize's polish)
 
     @property
     def hash(self) -> str:
-        return stable_hash({"solver": self.name, "hyperparameters": self.hyperparameters}, 10)
+        extra = {"polish": self.polish} if self.polish else {}  # absent when 0: older hashes stay valid
+        return stable_hash({"solver": self.name, "hyperparameters": self.hyperparameters, **extra}, 10)
 
     @property
     def label(self) -> str:
-        return _label(self.name, self.options)
+        return _label(self.name, self.options) + (f"+polish{self.polish}" if self.polish else "")
 
 
 def _label(name: str, options: dict) -> str:
@@ -128,7 +130,8 @@ class Suite:
             "problems": [{"name": p.name, "options": p.options, "label": p.label, "digest": p.digest, "dim": p.dim}
                          for p in self.problems],
             "solvers": [{"name": s.name, "options": s.options, "hyperparameters": s.hyperparameters,
-                         "hash": s.hash, "label": s.label} for s in self.solvers],
+                         "hash": s.hash, "label": s.label, **({"polish": s.polish} if s.polish else {})}
+                        for s in self.solvers],
         }
 
 
@@ -204,7 +207,7 @@ def _instance_names(source, where: str, item: dict) -> list[str]:
                                                   "sbms:<robot>/<task>/<family> (no -d<dim>/i<k>)")
     for key in ("instances", "dims"):
         if key not in item:
-            raise SuiteError(source, f"{where}.{key}", f"missing (a series needs both instances and dims)")
+            raise SuiteError(source, f"{where}.{key}", "missing (a series needs both instances and dims)")
     dims = item["dims"] if isinstance(item["dims"], list) else [item["dims"]]
     if not dims or not all(isinstance(d, int) and not isinstance(d, bool) and d > 0 for d in dims):
         raise SuiteError(source, f"{where}.dims", f"must be a list of whole numbers > 0, got {item['dims']!r}")
@@ -266,15 +269,19 @@ def suite_from_dict(data: dict, source) -> Suite:
 
     solvers_known = available_solvers()
     solvers = []
-    for where, item, options in _entries(source, data, "solvers"):
+    for where, item, options in _entries(source, data, "solvers", ("name", "options", "polish")):
         sname = item["name"]
+        polish = item.get("polish", 0)
+        if isinstance(polish, bool) or not isinstance(polish, int) or not 0 <= polish < budget:
+            raise SuiteError(source, f"{where}.polish",
+                             f"must be a whole number of evaluations in [0, budget = {budget}), got {polish!r}")
         if sname not in solvers_known:
             raise SuiteError(source, f"{where}.name", f"unknown solver {sname!r}{_closest(sname, list(solvers_known))}")
         try:
             full = solvers_known[sname].validate(options)
         except SolverError as exc:
             raise SuiteError(source, f"{where}.options", str(exc)) from None
-        solvers.append(SolverEntry(sname, dict(options), full))
+        solvers.append(SolverEntry(sname, dict(options), full, polish))
     keys = [(s.name, s.hash) for s in solvers]
     if len(set(keys)) != len(keys):
         raise SuiteError(source, "solvers", "the same solver with the same hyperparameters is listed twice")

@@ -60,6 +60,7 @@ def execute(run: Run) -> dict:
             "status": "ok", "error": None, "x": np.asarray(result.x).tolist(), "fun": float(result.fun),
             "nfev": int(result.nfev), "nit": int(result.nit), "message": result.message,
             "wall_time": float(result.wall_time), "eval_time": float(result.eval_time),
+            "library_time": float(result.library_time),
             "trace": _trace_points(result.history["best"]), "first_success": result.history.get("first_success"),
             "iterations": iterations[["iteration", "nfev", "best", "time"]].to_numpy().tolist(),
             **({"polish": {k: (float(v) if k in ("from", "to") else v) for k, v in result.polish.items()}}

@@ -16,9 +16,11 @@ function). The solvers shipped with sbms-bench are found the same way.
 from __future__ import annotations
 
 import difflib
+import functools
 import importlib.util
 import inspect
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib import metadata
 from typing import Any, Callable
@@ -200,6 +202,18 @@ def get_solver(name: str) -> SolverInfo:
 # ---------------------------------------------------------------------------
 
 
+def _ours(method):
+    """A Budget method: its time is never the library's (see Budget.library)."""
+    @functools.wraps(method)
+    def wrapped(self, *args, **kwargs):
+        if self._library_since is None:  # the common case: no library clock running
+            return method(self, *args, **kwargs)
+        with self.ours():
+            return method(self, *args, **kwargs)
+
+    return wrapped
+
+
 class Budget:
     """The problem as a solver sees it: counted, bounded, recorded.
 
@@ -225,7 +239,9 @@ class Budget:
         self.best_f, self.best_x = np.inf, None
         self.iterations: list = []
         self.first_success: int | None = None  # evaluation that first met the task's success tolerances
-        self.eval_time = 0.0  # objective and derivative work, the rest of a run's wall time is overhead
+        self.eval_time = 0.0  # objective and derivative work
+        self.library_time = 0.0  # inside an optimisation library's own code (see library())
+        self._library_since = None  # perf_counter at which the library's clock last started, None: stopped
         self._trace = np.empty(self.budget)
         self._start = time.perf_counter()
         full = hasattr(problem, "evaluate_full") and hasattr(problem, "success_tolerances")
@@ -261,6 +277,37 @@ class Budget:
     def __repr__(self) -> str:
         return f"Budget(dim={self.dim}, budget={self.budget}, nfev={self.nfev})"
 
+    # -- whose time is it -------------------------------------------------------
+    @contextmanager
+    def library(self):
+        """Time inside is the optimisation library's own (pycma's ask and tell,
+        IPOPT's or scipy's solve, ...), except the Budget's calls and blocks
+        marked ``ours()`` within it. A run's wall time then splits into the
+        objective (``eval_time``), the library (``library_time``) and the rest:
+        the framework's overhead (docs/performance.md)."""
+        outer = self._library_since is not None
+        if not outer:
+            self._library_since = time.perf_counter()
+        try:
+            yield
+        finally:
+            if not outer and self._library_since is not None:
+                self.library_time += time.perf_counter() - self._library_since
+                self._library_since = None
+
+    @contextmanager
+    def ours(self):
+        """Inside ``library()``: a callback of the solver's own code (it stops the library's clock)."""
+        since = self._library_since
+        if since is not None:
+            self.library_time += time.perf_counter() - since
+            self._library_since = None
+        try:
+            yield
+        finally:
+            if since is not None:
+                self._library_since = time.perf_counter()
+
     @property
     def remaining(self) -> int:
         return self.budget - self.nfev
@@ -292,6 +339,7 @@ class Budget:
         self.nfev += take
         return f
 
+    @_ours
     def evaluate(self, X) -> np.ndarray:
         X = self._checked(X)
         take = min(len(X), self.remaining)
@@ -321,6 +369,7 @@ class Budget:
                               + ("" if hessian else " or a batched value_and_gradient"))
         return d
 
+    @_ours
     def value_and_gradient(self, X, cost: int) -> tuple[np.ndarray, np.ndarray]:
         """Objectives (counted and recorded like ``evaluate``) and their gradients,
         (pop,) and (pop, dim); each gradient is charged ``cost`` further
@@ -338,6 +387,7 @@ class Budget:
         self.charge(cost * take)
         return f, np.asarray(G, dtype=float).reshape(take, self.dim)
 
+    @_ours
     def gradient(self, X, cost: int) -> np.ndarray:
         """Gradients of the objective at the rows of X (pop, dim), each charged
         ``cost`` evaluations (no value is recorded)."""
@@ -349,6 +399,7 @@ class Budget:
         self.eval_time += time.perf_counter() - t0
         return np.asarray(G, dtype=float).reshape(len(X), self.dim)
 
+    @_ours
     def hessian(self, x, cost: int) -> np.ndarray:
         """The exact Hessian (dim, dim) of the objective at x, charged ``cost`` evaluations."""
         x = self._checked(x)[0]
@@ -400,6 +451,7 @@ class Budget:
         that it is not reported as solver overhead."""
         self.eval_time += float(seconds)
 
+    @_ours
     def log_iteration(self, **extra) -> None:
         """One row of the per-generation history (call once per generation)."""
         self.iterations.append({"iteration": len(self.iterations) + 1, "nfev": self.nfev, "best": self.best_f,
@@ -425,6 +477,10 @@ class BudgetLimits:
         self.sparsity = limits.sparsity
 
     def value(self, x) -> tuple[float, np.ndarray]:
+        with self._budget.ours():
+            return self._value(x)
+
+    def _value(self, x) -> tuple[float, np.ndarray]:
         self._budget.evaluate(x)
         t0 = time.perf_counter()
         f, g = self._fg(np.asarray(x, dtype=float).reshape(-1))
@@ -432,6 +488,10 @@ class BudgetLimits:
         return float(f), np.asarray(g, dtype=float).reshape(self.rows)
 
     def derivatives(self, x, cost: int) -> tuple[np.ndarray, np.ndarray]:
+        with self._budget.ours():
+            return self._derivatives(x, cost)
+
+    def _derivatives(self, x, cost: int) -> tuple[np.ndarray, np.ndarray]:
         x = self._budget._checked(x)[0]
         self._budget.charge(Budget._cost(cost))
         t0 = time.perf_counter()
@@ -467,7 +527,8 @@ def minimize(problem, solver: str = "de", budget: int = 10_000, seed: int | np.r
     -------
     scipy.optimize.OptimizeResult
         ``x``, ``fun``, ``nfev``, ``nit``, ``success``, ``message``, ``wall_time``,
-        ``eval_time``, ``solver``, ``hyperparameters`` and ``history`` (a dict:
+        ``eval_time`` (objective and derivatives), ``library_time`` (inside the
+        optimisation library's own code, see ``Budget.library``), ``solver``, ``hyperparameters`` and ``history`` (a dict:
         ``best`` — best-so-far after every evaluation —, ``iterations`` — a
         pandas DataFrame with one row per generation/iteration — and, for planning
         problems, ``first_success`` — the evaluation that first met the task's
@@ -522,7 +583,8 @@ def minimize(problem, solver: str = "de", budget: int = 10_000, seed: int | np.r
     wall = time.perf_counter() - start
     return OptimizeResult(
         x=tracked.best_x, fun=tracked.best_f, nfev=tracked.nfev, nit=len(tracked.iterations), success=True,
-        message=message, wall_time=wall, eval_time=tracked.eval_time, solver=info.name, hyperparameters=params,
+        message=message, wall_time=wall, eval_time=tracked.eval_time, library_time=tracked.library_time,
+        solver=info.name, hyperparameters=params,
         history={"best": tracked.trace(), "iterations": pd.DataFrame(tracked.iterations),
                  "first_success": tracked.first_success},
         **({"polish": polished} if polished is not None else {}),

@@ -65,9 +65,13 @@ def cmaes(problem, rng, sigma0=0.3, population=None, restarts=0):
                 "seed": int(rng.integers(1, _SEED_HIGH)), "maxiter": math.inf, "maxfevals": math.inf,
                 "verbose": -9, "verb_log": 0, "verb_disp": 0, "verb_time": False,
             }
-            es = cma.CMAEvolutionStrategy(np.asarray(box.inverse(x0)), sigma0, options)
-            while not es.stop():
-                candidates = es.ask()
+            with problem.library():
+                es = cma.CMAEvolutionStrategy(np.asarray(box.inverse(x0)), sigma0, options)
+            while True:
+                with problem.library():  # pycma's own time: docs/performance.md
+                    if es.stop():
+                        break
+                    candidates = es.ask()
                 U = into_box(np.asarray(candidates, dtype=float), box)
                 # The transform returns points in [0, 1] (``clipped`` in the history
                 # counts any coordinate that was not: 0 in every run we know of); the
@@ -76,7 +80,8 @@ def cmaes(problem, rng, sigma0=0.3, population=None, restarts=0):
                 clipped = int(np.count_nonzero((U < 0.0) | (U > 1.0)))
                 X = np.clip(lower + U * span, lower, upper)
                 f = problem.evaluate(X)
-                es.tell(candidates, f.tolist())
+                with problem.library():
+                    es.tell(candidates, f.tolist())
                 problem.log_iteration(restart=restart, popsize=popsize, sigma=float(es.sigma), clipped=clipped)
             popsize *= 2
     finally:

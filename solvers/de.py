@@ -66,22 +66,24 @@ def de(problem, rng, population=60, strategy="best1bin", mutation=0.5, mutation_
     def objective(x):
         # scipy passes (dim, S); its affine unscaling can land one ulp outside the
         # bounds, hence the clip (a rounding fix: scipy keeps trials in [0, 1]).
-        X = np.clip(x.T, lower, upper)
-        try:
-            f = problem.evaluate(X)
-        except (TypeError, ValueError) as exc:
-            raise _Escape(exc) from exc
-        problem.log_iteration(restart=restart)
-        return f
+        with problem.ours():
+            X = np.clip(x.T, lower, upper)
+            try:
+                f = problem.evaluate(X)
+            except (TypeError, ValueError) as exc:
+                raise _Escape(exc) from exc
+            problem.log_iteration(restart=restart)
+            return f
 
     while True:  # normally left by BudgetExhausted from objective()
         maxiter = max(1, problem.remaining // members + 2)
         try:
-            differential_evolution(
-                objective, list(zip(lower, upper)), strategy=strategy, maxiter=maxiter, popsize=popsize,
-                tol=0, atol=0, mutation=(mutation, mutation_max) if mutation_max > mutation else mutation,
-                recombination=recombination, polish=False, init=init, updating="deferred", vectorized=True,
-                **{_RNG_KEYWORD: rng})
+            with problem.library():  # scipy's own time: docs/performance.md
+                differential_evolution(
+                    objective, list(zip(lower, upper)), strategy=strategy, maxiter=maxiter, popsize=popsize,
+                    tol=0, atol=0, mutation=(mutation, mutation_max) if mutation_max > mutation else mutation,
+                    recombination=recombination, polish=False, init=init, updating="deferred", vectorized=True,
+                    **{_RNG_KEYWORD: rng})
         except _Escape as esc:
             raise esc.args[0] from None
         restart += 1

@@ -88,6 +88,10 @@ class _Run:
         """``compute(x)`` at the point z (IPOPT's buffer), once per point of a start;
         after the budget is spent (or anything failed) only ``fail`` (NaN), so IPOPT
         ends quickly."""
+        with self.problem.ours():
+            return self._guarded(cache, z, compute, fail)
+
+    def _guarded(self, cache, z, compute, fail):
         if self.stop:
             return fail
         key = self.keys.get(zkey := bytes(z))
@@ -336,6 +340,10 @@ class _Iterations(_BufferCallback):
         return _dense(1, 1) if ca.nlpsol_out(i) == "f" else ca.Sparsity(0, 0)  # only f is used
 
     def eval_buffer(self, arg, res):
+        with self.run.problem.ours():
+            return self._eval(arg, res)
+
+    def _eval(self, arg, res):
         run = self.run
         try:
             obj = float(np.frombuffer(arg[self.f_index], dtype=float)[0])
@@ -407,7 +415,9 @@ def ipopt(problem, rng, max_iter=200, tol=1e-10, hessian="limited-memory", gradi
         run.new_start()
         iterations.start, iterations.rows = start, []
         before = problem.nfev
-        solver(x0=rng.uniform(0.0, 1.0, problem.dim), **bounds)
+        x0 = rng.uniform(0.0, 1.0, problem.dim)
+        with problem.library():  # IPOPT's own time (docs/performance.md); the callbacks are ours
+            solver(x0=x0, **bounds)
         stats = solver.stats()
         for row, k in zip(iterations.rows, range(len(stats.get("iterations", {}).get("inf_pr", [])))):
             row.update({key: float(stats["iterations"][key][k]) for key in _STATS if key in stats["iterations"]})

@@ -75,15 +75,17 @@ def _run(ng, problem, rng, to_box, optimizer, batch, threads_before):
         raise SolverError(f"nevergrad: optimizer {optimizer!r} refused the problem: {exc}") from exc
     while True:  # left by BudgetExhausted from problem.evaluate
         try:
-            candidates = [opt.ask() for _ in range(min(batch, max(problem.remaining, 1)))]
+            with problem.library():  # nevergrad's own time: docs/performance.md
+                candidates = [opt.ask() for _ in range(min(batch, max(problem.remaining, 1)))]
         except ImportError as exc:  # some optimisers import their backend lazily
             raise missing_dependency(f"nevergrad optimizer {optimizer!r}", exc,
                                      f"pip install {exc.name}") from exc
         U = np.array([c.value for c in candidates], dtype=float).reshape(len(candidates), problem.dim)
         f = problem.evaluate(to_box(U))
-        for candidate, loss in zip(candidates, f):
-            opt.tell(candidate, float(loss))
-        _settle(threads_before)
+        with problem.library():
+            for candidate, loss in zip(candidates, f):
+                opt.tell(candidate, float(loss))
+            _settle(threads_before)
         problem.log_iteration(batch=len(candidates))
 
 

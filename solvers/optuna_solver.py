@@ -43,15 +43,18 @@ def optuna_solver(problem, rng, sampler="TPE", batch=10):
         verbosity = optuna.logging.get_verbosity()
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         try:
-            study = optuna.create_study(direction="minimize", sampler=_sampler(optuna, sampler, rng))
+            with problem.library():  # optuna's own time: docs/performance.md
+                study = optuna.create_study(direction="minimize", sampler=_sampler(optuna, sampler, rng))
             names = [f"x{i}" for i in range(problem.dim)]
             space = {name: FloatDistribution(0.0, 1.0) for name in names}
             while True:  # left by BudgetExhausted from problem.evaluate
-                trials = [study.ask(space) for _ in range(min(batch, max(problem.remaining, 1)))]
+                with problem.library():
+                    trials = [study.ask(space) for _ in range(min(batch, max(problem.remaining, 1)))]
                 U = np.array([[t.params[name] for name in names] for t in trials], dtype=float)
                 f = problem.evaluate(to_box(U))
-                for trial, value in zip(trials, f):
-                    study.tell(trial, float(value))
+                with problem.library():
+                    for trial, value in zip(trials, f):
+                        study.tell(trial, float(value))
                 problem.log_iteration(batch=len(trials))
         except ImportError as exc:  # CmaEs needs the package cmaes, GP needs torch
             raise missing_dependency(f"optuna sampler {sampler!r}", exc,

@@ -78,8 +78,9 @@ def pymoo_solver(problem, rng, algorithm="GA", population=None):
                 super().__init__(n_var=problem.dim, n_obj=1, xl=0.0, xu=1.0, elementwise=False)
 
             def _evaluate(self, x, out, *args, **kwargs):
-                x = np.atleast_2d(np.asarray(x, dtype=float))
-                out["F"] = problem.evaluate(to_box(x))[:, None] if len(x) else np.empty((0, 1))
+                with problem.ours():
+                    x = np.atleast_2d(np.asarray(x, dtype=float))
+                    out["F"] = problem.evaluate(to_box(x))[:, None] if len(x) else np.empty((0, 1))
 
         batched = Batched()
         _seed_pattern_search()
@@ -94,12 +95,16 @@ def _loop(problem, rng, cls, pop_keyword, population, batched, NoTermination):
     restart = 0
     while True:  # left by BudgetExhausted from problem.evaluate
         kwargs = {pop_keyword: int(population)} if population is not None else {}
-        algo = cls(**kwargs)
-        algo.setup(batched, termination=NoTermination(), seed=seed32(rng), verbose=False)
+        with problem.library():  # pymoo's own time: docs/performance.md
+            algo = cls(**kwargs)
+            algo.setup(batched, termination=NoTermination(), seed=seed32(rng), verbose=False)
         idle = 0
-        while algo.has_next() and idle < _STALL_STEPS:
+        while idle < _STALL_STEPS:
             before = problem.nfev
-            algo.next()
+            with problem.library():
+                if not algo.has_next():
+                    break
+                algo.next()
             idle = idle + 1 if problem.nfev == before else 0
             if problem.nfev > before:
                 problem.log_iteration(restart=restart)

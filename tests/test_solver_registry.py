@@ -225,3 +225,29 @@ def test_budget_without_derivatives_says_so():
     with pytest.raises(SolverError, match="Hessian"):
         tracked.hessian(np.full(2, 0.5), cost=1)
     assert tracked.nfev == 0  # refused before any charge
+
+
+@pytest.mark.parametrize("solver,library", [("random", False), ("pso", False), ("de", True), ("cmaes", True),
+                                            ("ipopt", True)])
+def test_wall_time_splits_into_objective_library_and_framework(solver, library):
+    import sbms_bench
+
+    r = minimize(sbms_bench.get_problem("rastrigin", dim=4), solver, budget=600, seed=2)
+    assert r.eval_time > 0 and r.eval_time + r.library_time <= r.wall_time
+    assert (r.library_time > 0) == library
+
+
+def test_library_clock_stops_inside_the_budget_and_ours():
+    import time
+
+    import sbms_bench
+
+    tracked = Budget(sbms_bench.get_problem("sphere", dim=2), 10)
+    with tracked.library():
+        time.sleep(0.02)
+        with tracked.ours():
+            time.sleep(0.05)
+            with tracked.library():  # a library called back by our callback
+                time.sleep(0.02)
+        tracked.evaluate(np.zeros((1, 2)))
+    assert 0.04 <= tracked.library_time < 0.06

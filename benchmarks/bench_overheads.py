@@ -2,7 +2,12 @@
 
 Run: python -m pytest benchmarks/bench_overheads.py --benchmark-only -p no:cacheprovider -s
 
-* solver overhead = 1 - (time inside problem.evaluate) / (wall time of minimize)
+* a run's wall time splits three ways (``minimize``'s result): the objective and
+  its derivatives (``eval_time``), the optimisation library's own code
+  (``library_time``: pycma, IPOPT, scipy, nevergrad, pymoo, optuna; see
+  ``Budget.library``) and the rest, the framework's overhead:
+  framework = 1 - (eval_time + library_time) / wall_time. The target: < 10 %
+  for every solver.
 * runner overhead = 1 - (sum of minimize wall times) / (workers x sweep elapsed),
   i.e. everything the runner adds: process start-up, pickling, record writing,
   idle workers at the end of the sweep
@@ -28,11 +33,17 @@ BUDGET = 4000
 @pytest.mark.parametrize("solver", sorted(available_solvers()))
 def test_solver_overhead(benchmark, problem, solver):
     problem.evaluate(problem.lower[None, :])  # compiled before timing
+    if not available_solvers()[solver].available:
+        pytest.skip(f"{solver} needs {available_solvers()[solver].missing()}")
+    minimize(problem, solver, budget=50, seed=1)  # one-time costs (imports, JIT of a gradient) before timing
     result = benchmark.pedantic(lambda: minimize(problem, solver, budget=BUDGET, seed=1), rounds=1, iterations=1)
-    overhead = 1.0 - result.eval_time / result.wall_time
-    benchmark.extra_info.update({"overhead": overhead, "wall_time": result.wall_time})
-    RESULTS[f"solver {solver}"] = (result.wall_time, overhead)
-    print(f"\n{solver}: wall {result.wall_time:.3f} s, in evaluate {result.eval_time:.3f} s, overhead {overhead:.1%}")
+    objective, library = result.eval_time / result.wall_time, result.library_time / result.wall_time
+    framework = 1.0 - objective - library
+    benchmark.extra_info.update({"objective": objective, "library": library, "framework": framework,
+                                 "wall_time": result.wall_time})
+    RESULTS[f"solver {solver}"] = (result.wall_time, framework)
+    print(f"\n{solver}: wall {result.wall_time:.3f} s = objective {objective:.1%} + library {library:.1%} "
+          f"+ framework {framework:.1%}")
 
 
 SUITE = """

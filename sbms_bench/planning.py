@@ -189,6 +189,30 @@ class PlanningProblem:
             result.update({k: np.array([r[k] for r in rows]) for k in plans.FIELDS})
         return result
 
+    @cached_property
+    def _gradient(self):
+        from .adjoint import Gradient
+
+        return Gradient(self)
+
+    @property
+    def gradient_method(self) -> str:
+        """How ``value_and_gradient`` differentiates: "adjoint" (the compiled discrete
+        adjoint, :mod:`sbms_bench.adjoint`) or "casadi" (CasADi's reverse mode of
+        ``symbolic.penalised_objective``, per row: limits, the deviation term, the
+        numpy back end)."""
+        return self._gradient.method
+
+    def value_and_gradient(self, X, full: bool = False):
+        """(f (pop,), G (pop, dim)): the objective, bit for bit that of ``evaluate``,
+        and its exact gradient (of the discretisation each row was evaluated
+        with: its refined step count included). ``full=True``: (the
+        ``evaluate_full`` dict, G)."""
+        X = self.check(X)
+        result = self.evaluate_full(X)
+        G = self._gradient(X, result)
+        return (result if full else result["objective"]), G
+
     def plan_metrics(self, x) -> dict:
         """What one plan asks of the hardware (see :mod:`sbms_bench.plans`)."""
         return self.simulate(x, samples=plans.SAMPLES).attrs["plan"]

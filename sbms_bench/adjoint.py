@@ -128,13 +128,15 @@ def _trig_lines(lines: list[str], track: str | None) -> list[str]:
 
 
 def adjoint_source(robot: Robot, traj, scheme: str, frame: str = "base", exact: bool = False) -> str:
-    """(source, record): a numba kernel (B, PSIF, S, P, q0, G, qf, GB, GPSIF, largest, T)
-    and its tape's doubles per step and lane. For every
+    """(source, (per step, per node)): a numba kernel (B, PSIF, S, P, q0, G, qf, GB,
+    GPSIF, largest, T, U) and its tapes' doubles per lane. For every
     row, the final quaternion ``qf`` of the forward sweep and the adjoint
     G^T dq_f/db -> ``GB``, G^T dq_f/dpsi_f -> ``GPSIF`` (G: the seeds, rows of
     (pop, 4)); ``largest`` as in lane_source (the largest Taylor argument, scaled to
     TAYLOR_LIMIT; the row must be redone with ``exact=True`` where it exceeds
-    it). ``T``: the tape, at least (steps * record * LANES) doubles.
+    it). ``T``, ``U``: the tapes, flat, at least steps * per step * LANES and steps
+    * m * per node * LANES doubles (flat: views of a 2-D tape, made in the loop
+    nest, kept LLVM from vectorising every loop).
 
     ``exact=True``: libm trig at every node and libm above TAYLOR_LIMIT in the
     step (calls: not vectorised; for the rows the series cannot take)."""
@@ -146,17 +148,24 @@ def adjoint_source(robot: Robot, traj, scheme: str, frame: str = "base", exact: 
     rates = [f"w{j}_{k}" for j in range(m) for k in range(3)]
     wbar = [f"u{j}_{k}" for j in range(m) for k in range(3)]
     cbar = [f"e{k}" for k in range(len(p.coefs))]
-    slot = {v: k for k, v in enumerate(p.coefs + state + QS + QB + rates + wbar + cbar + ["mx"])}
-    # the tape, per step: q at its start, its node rates, the trig at each node
-    rec_q, rec_w, rec_t = 0, 4, 4 + 3 * m
-    record = rec_t + m * len(names)
+    taped_q, taped_t = [f"t{k}" for k in range(4)], [f"y{r}" for r in range(len(names))]  # tape values read back
+    here = ["o0", "o1", "o2"]  # this node's wbar, at fixed slots
+    slot = {v: k for k, v in enumerate(p.coefs + state + QS + QB + rates + wbar + cbar + taped_q + taped_t + here
+                                       + ["mx"])}
+    # the tapes: per step (T) q at its start and the node rates, per node (U) the trig state.
+    # The work loops touch Z alone and small loops copy to and from the tapes: a loop that
+    # mixed Z with a tape was not vectorised (LLVM's alias analysis between two arrays gave up).
+    nt, per_step = len(names), 4 + 3 * m
     track = None if exact else "mx"
 
     def z(v):
         return f"Z[{slot[v] * LANES} + l]"
 
-    def tape(offset: str) -> str:
-        return f"T[(rec + {offset}) * {LANES} + l]"
+    def zj(names_: list[str], k: int) -> str:  # component k of node j of a per-node triple (as lane_source)
+        return f"Z[{(slot[names_[0]] + k) * LANES} + {3 * LANES} * j + l]"
+
+    def tape(row: str, r: int) -> str:  # "R": this step's record in T, "N": this node's in U
+        return f"T[ro + {r * LANES} + l]" if row == "R" else f"U[no + {r * LANES} + l]"
 
     load = [f"{c} = {z(c)}" for c in p.coefs]
     init = p.head([z(c) for c in p.coefs]) + [f"{z(q)} = q0[{k}]" for k, q in enumerate(QS)] + [f"{z('mx')} = 0.0"]
@@ -171,28 +180,31 @@ def adjoint_source(robot: Robot, traj, scheme: str, frame: str = "base", exact: 
     else:
         for i in range(n):
             node += p.step_trig(i, "_sincos_taylor", track=True)
-    node += p.rate(["r0", "r1", "r2"])
-    node += [f"Z[{(slot[rates[0]] + k) * LANES} + {3 * LANES} * j + l] = r{k}" for k in range(3)]
+    node += p.rate(["r0", "r1", "r2"]) + [f"{zj(rates, k)} = r{k}" for k in range(3)]
     node += [f"{z(v)} = {v}" for v in state + ["mx"]]
-    node += [f"T[(rec + {rec_t} + {len(names)} * j + {r}) * {LANES} + l] = {v}" for r, v in enumerate(names)]
-    step = [f"{v} = {z(v)}" for v in rates + ["mx"]] + [f"{tape(rec_q + k)} = {z(q)}" for k, q in enumerate(QS)]
-    step += [f"{tape(rec_w + r)} = {v}" for r, v in enumerate(rates)]
+    node_out = [f"{tape('N', r)} = {z(v)}" for r, v in enumerate(names)]
+    step_out = [f"{tape('R', k)} = {z(q)}" for k, q in enumerate(QS)]
+    step_out += [f"{tape('R', 4 + r)} = {z(v)}" for r, v in enumerate(rates)]
+    step = [f"{v} = {z(v)}" for v in rates + ["mx"]]
     step += _trig_lines(codegen.scalar_block(p.step_fn, [[z(q) for q in QS], rates, ["h"]],
                                              [[f"n{k}" for k in range(4)]], "s_"), track)
     step += [f"{z(q)} = n{k}" for k, q in enumerate(QS)] + [f"{z('mx')} = mx"]
     seed = [f"qf[i, {k}] = {z(q)}" for k, q in enumerate(QS)] + [f"{z(g)} = G[i, {k}]" for k, g in enumerate(QB)]
     seed += [f"{z(e)} = 0.0" for e in cbar]
+    step_in = [f"{z(t)} = {tape('R', k)}" for k, t in enumerate(taped_q)]
+    step_in += [f"{z(v)} = {tape('R', 4 + r)}" for r, v in enumerate(rates)]
     back = ["mx = " + z("mx")]
-    back += _trig_lines(codegen.scalar_block(step_vjp, [[tape(rec_q + k) for k in range(4)],
-                                                        [tape(rec_w + r) for r in range(3 * m)], ["h"],
+    back += _trig_lines(codegen.scalar_block(step_vjp, [[z(t) for t in taped_q], [z(v) for v in rates], ["h"],
                                                         [z(g) for g in QB]],
                                              [[f"g{k}" for k in range(4)], wbar], "v_"), track)
     back += [f"{z(g)} = g{k}" for k, g in enumerate(QB)] + [f"{z(u)} = {u}" for u in wbar] + [f"{z('mx')} = mx"]
+    # the node's wbar moved to fixed slots here too: the adjoint's loop read it at an offset
+    # that depends on the node, and was not vectorised (lane_source's writes at such offsets are)
+    node_in = [f"{z(y)} = {tape('N', r)}" for r, y in enumerate(taped_t)] + [f"{z(o)} = {zj(wbar, k)}"
+                                                                            for k, o in enumerate(here)]
     inc = [f"dc{k}" for k in range(len(cbar))]
-    adj = load + codegen.scalar_block(
-        node_vjp, [p.coefs, ["S[base + j]"], p.par,
-                   [f"T[(rec + {rec_t} + {len(names)} * j + {r}) * {LANES} + l]" for r in range(len(names))],
-                   [f"Z[{(slot[wbar[0]] + k) * LANES} + {3 * LANES} * j + l]" for k in range(3)]], [inc], "n_")
+    adj = load + codegen.scalar_block(node_vjp, [p.coefs, ["S[base + j]"], p.par, [z(y) for y in taped_t],
+                                                 [z(o) for o in here]], [inc], "n_")
     adj += [f"{z(e)} = {z(e)} + {x}" for e, x in zip(cbar, inc)]
     final = codegen.scalar_block(coef_vjp, [[f"B[i, {k}]" for k in range(p.dim_path)],
                                             [f"PSIF[i, {k}]" for k in range(n)], p.par, [z(e) for e in cbar]],
@@ -207,24 +219,26 @@ def adjoint_source(robot: Robot, traj, scheme: str, frame: str = "base", exact: 
 
     src = ["import math", "import numpy as np", "from numba import njit", _SINCOS, "",
            '@njit(cache=True, fastmath={"contract"}, error_model="numpy")',
-           "def kernel(B, PSIF, S, P, q0, G, qf, GB, GPSIF, largest, T):"]
+           "def kernel(B, PSIF, S, P, q0, G, qf, GB, GPSIF, largest, T, U):"]
     src += [f"    {x}" for x in p.preamble()]
     src += [f"    Z = np.empty({len(slot) * LANES})",
             f"    for blk in range(0, B.shape[0], {LANES}):",
             f"        lanes = min({LANES}, B.shape[0] - blk)"]
     src += loop("        ", init)
-    src += ["        for st in range(nsteps):", f"            base = st * {m}", f"            rec = st * {record}"]
+    src += ["        for st in range(nsteps):", f"            base = st * {m}", f"            ro = st * {per_step * LANES}"]
     if not exact:
         src += [f"            if st % {ANCHOR_EVERY} == 0:"] + loop("                ", anchor)
     src += [f"            for j in range({m}):"] + loop("                ", node)
-    src += loop("            ", step)
+    src += [f"                no = (base + j) * {nt * LANES}"] + loop("                ", node_out)
+    src += loop("            ", step_out) + loop("            ", step)
     src += loop("        ", seed)
     src += ["        for st in range(nsteps - 1, -1, -1):", f"            base = st * {m}",
-            f"            rec = st * {record}"]
-    src += loop("            ", back)
-    src += [f"            for j in range({m}):"] + loop("                ", adj)
+            f"            ro = st * {per_step * LANES}"]
+    src += loop("            ", step_in) + loop("            ", back)
+    src += [f"            for j in range({m}):", f"                no = (base + j) * {nt * LANES}"]
+    src += loop("                ", node_in) + loop("                ", adj)
     src += loop("        ", final)
-    return "\n".join(src) + "\n", record
+    return "\n".join(src) + "\n", (per_step, nt)
 
 
 class AdjointKernel:
@@ -240,20 +254,21 @@ class AdjointKernel:
         self._task = (robot, traj, scheme, frame)
         self.scheme = scheme
         self.parameters = np.array(kernel_parameters(traj))
-        source, self.record = adjoint_source(*self._task)
+        source, (self.per_step, self.per_node) = adjoint_source(*self._task)
         self._kernel = _load_numba(source)
         self._exact = None
         self.fallback_rows = 0
-        self._tape = np.empty(0)
+        self._tapes = (np.empty(0), np.empty(0))
 
     def _run(self, kernel, b, psif, seeds, steps, q0):
         pop = b.shape[0]
         S = np.ascontiguousarray(self._nodes(self.scheme, int(steps)))
-        need = int(steps) * self.record * LANES
-        if self._tape.size < need:
-            self._tape = np.empty(need)
+        if self._tapes[0].size < int(steps) * self.per_step * LANES:  # kept between calls: 2.6 MB at 480 steps (paper-6dof)
+            m = S.size // int(steps)
+            self._tapes = (np.empty(int(steps) * self.per_step * LANES),
+                           np.empty(int(steps) * m * self.per_node * LANES))
         qf, gb, gp, largest = np.empty((pop, 4)), np.empty(b.shape), np.empty(psif.shape), np.empty(pop)
-        kernel(b, psif, S, self.parameters, q0, seeds, qf, gb, gp, largest, self._tape)
+        kernel(b, psif, S, self.parameters, q0, seeds, qf, gb, gp, largest, *self._tapes)
         return qf, gb, gp, largest
 
     def __call__(self, b, psif, seeds, steps, q0):

@@ -345,18 +345,32 @@ def _compiled(name: str, x: ca.MX, outputs: list) -> ca.Function:
     return ca.Function(name, [x], outputs)
 
 
+class _AtSteps:
+    """The problem as the symbolic form sees it, integrated with ``steps`` steps
+    (symbolic.py reads the step count from ``steps`` and ``nodes`` alone)."""
+
+    def __init__(self, problem, steps: int):
+        from .attitude import nodes
+
+        self._problem, self.steps = problem, int(steps)
+        self.nodes = nodes(problem.scheme, self.steps)
+
+    def __getattr__(self, name):
+        return getattr(self._problem, name)
+
+
 class Gradient:
     """The batched gradient of one problem's objective (what
     PlanningProblem.value_and_gradient uses): ``method`` "adjoint" (the compiled
     adjoint, the terminal part per row; rows with a penalty go to CasADi) or
     "casadi" (CasADi's reverse mode of ``symbolic.penalised_objective``, one row at
-    a time, JIT-compiled)."""
+    a time, JIT-compiled, at the step count evaluate used for the row)."""
 
     def __init__(self, problem):
         self.problem = problem
         self.reason = covers(problem)
         self.method = "casadi" if self.reason else "adjoint"
-        self._casadi = None
+        self._casadi: dict[int, ca.Function] = {}
         self.casadi_rows = 0  # rows given to the CasADi gradient so far
         if self.method == "adjoint":
             # the compiled code is shared by every instance of a robot + family + scheme (_load_numba
@@ -364,24 +378,30 @@ class Gradient:
             self.kernel = AdjointKernel(problem.robot, problem.traj, problem.scheme, problem.frame)
             self.terminal = RowMap(terminal_function(problem), problem.backend)
 
-    def casadi(self) -> ca.Function:
-        if self._casadi is None:
+    def casadi(self, steps: int) -> ca.Function:
+        """CasADi's gradient of the penalised objective integrated with ``steps`` steps
+        (a refined row's own discretisation: compiled once per step count)."""
+        steps = int(steps)
+        if steps not in self._casadi:
             from .symbolic import penalised_objective
 
-            objective = penalised_objective(self.problem)
+            problem = self.problem if steps == self.problem.steps else _AtSteps(self.problem, steps)
+            objective = penalised_objective(problem)
             x = ca.MX.sym("x", self.problem.dim)
-            self._casadi = _compiled("penalised_gradient", x, [ca.gradient(objective(x), x)])
-        return self._casadi
+            self._casadi[steps] = _compiled(f"penalised_gradient_{steps}", x, [ca.gradient(objective(x), x)])
+        return self._casadi[steps]
 
-    def _by_casadi(self, X: np.ndarray) -> np.ndarray:
-        fn = self.casadi()
+    def _by_casadi(self, X: np.ndarray, steps: np.ndarray) -> np.ndarray:
         self.casadi_rows += len(X)
-        return np.array([np.asarray(fn(x)).ravel() for x in X]).reshape(len(X), self.problem.dim)
+        G = np.empty(X.shape)
+        for i, x in enumerate(X):
+            G[i] = np.asarray(self.casadi(steps[i])(x)).ravel()
+        return G
 
     def __call__(self, X: np.ndarray, result: dict) -> np.ndarray:
         """G (pop, dim) at the checked batch X, given evaluate_full(X)."""
         if self.method == "casadi":
-            return self._by_casadi(X)
+            return self._by_casadi(X, result["steps"])
         problem = self.problem
         n, k = problem.robot.n, problem.dim_path
         b, psif, phif = problem.split(X)
@@ -397,5 +417,5 @@ class Gradient:
         # a penalised row (a quintic path beyond the joint limits): the penalty's gradient is CasADi's
         penal = np.flatnonzero(result["violation"] > 0)
         if penal.size:
-            G[penal] = self._by_casadi(X[penal])
+            G[penal] = self._by_casadi(X[penal], result["steps"][penal])
         return G

@@ -186,10 +186,21 @@ def test_numpy_back_end_falls_back_to_casadi(paper, paper_grad, batch, paper_res
     f, G = p.value_and_gradient(batch[:3])
     assert np.array_equal(f, p.evaluate(batch[:3]))
     result, adjoint = paper_result
-    for i in range(3):
-        assert rel(G[i], np.asarray(paper_grad(batch[i])).ravel()) < 1e-9
-    # CasADi's graph integrates with the default step count, also where evaluate refined the row
-    # (row 0: 960 steps); the adjoint follows the refinement
-    assert result["steps"][0] > paper.steps and rel(G[0], adjoint[0]) > 1e-8
     for i in (1, 2):
-        assert result["steps"][i] == paper.steps and rel(G[i], adjoint[i]) < 1e-9
+        assert rel(G[i], np.asarray(paper_grad(batch[i])).ravel()) < 1e-9
+    # both differentiate each row's own discretisation: row 0 was refined to 960 steps
+    assert result["steps"][0] > paper.steps and rel(G[0], np.asarray(paper_grad(batch[0])).ravel()) > 1e-8
+    for i in range(3):
+        assert rel(G[i], adjoint[i]) < 1e-9
+
+
+def test_inertial_rate_frame(paper):
+    # the paper reading that applies each step on the left (omega_frame = "inertial"): its own kernel
+    p = sbms_bench.get_problem("paper-6dof", omega_frame="inertial")
+    assert p.frame == "inertial" and p.gradient_method == "adjoint"
+    X = np.random.default_rng(4).uniform(p.lower, p.upper, size=(3, p.dim))
+    result, G = p.value_and_gradient(X, full=True)
+    grad = casadi_gradient(p)
+    for i in np.flatnonzero(result["steps"] == p.steps):
+        assert rel(G[i], np.asarray(grad(X[i])).ravel()) < 1e-9
+    assert rel(G, paper.value_and_gradient(X)[1]) > 1e-6  # the frame matters

@@ -27,13 +27,14 @@ too large are redone by the same kernel built with libm trig at every node.
 
 The terminal part (df/dq_f, df/db, df/dphi_f and dpsi_f/dphi_f) is an SX
 function of one row built from :func:`sbms_bench.symbolic._objective_expr`,
-the very expression of ``casadi_objective``, applied per row by a RowMap.
+the very expression of ``casadi_objective``, applied per row by a numba map.
 """
 
 from __future__ import annotations
 
 import atexit
 import os
+import re
 import shutil
 import tempfile
 
@@ -42,7 +43,7 @@ import numpy as np
 
 from . import codegen
 from .kernels import (ANCHOR_EVERY, LANES, TAYLOR_LIMIT, _SINCOS, _TRIG_CALL, _load_numba, _Parts, _taylor,
-                      RowMap, kernel_parameters)
+                      kernel_parameters)
 from .model import Robot
 
 QS = ["qw", "qx", "qy", "qz"]
@@ -106,6 +107,17 @@ def coefficient_vjp_function(p: _Parts) -> ca.Function:
     par, cbar = ca.SX.sym("par", len(p.par)), ca.SX.sym("cbar", p.coef_fn.nnz_out(0))
     c = p.coef_fn(b, psif, par)
     return ca.Function("coef_vjp", [b, psif, par, cbar], [ca.jtimes(c, b, cbar, True), ca.jtimes(c, psif, cbar, True)])
+
+
+_SQRT = re.compile(r"= math\.sqrt\((\w+)\)$")
+# Below this a squared norm is taken as this: the reverse mode of |x| = sqrt(x . x) at x = 0
+# is 0/0 (the rotation of a step without motion; a zero error term), and at |x| = 1e-150
+# every term already has its limit (the step) or is 0, a subgradient (the norm).
+TINY_SQUARE = 1e-300
+
+
+def _safe_sqrt(lines: list[str]) -> list[str]:
+    return [_SQRT.sub(lambda mt: f"= math.sqrt(max({mt.group(1)}, {TINY_SQUARE!r}))", line) for line in lines]
 
 
 def _trig_lines(lines: list[str], track: str | None) -> list[str]:
@@ -194,9 +206,9 @@ def adjoint_source(robot: Robot, traj, scheme: str, frame: str = "base", exact: 
     step_in = [f"{z(t)} = {tape('R', k)}" for k, t in enumerate(taped_q)]
     step_in += [f"{z(v)} = {tape('R', 4 + r)}" for r, v in enumerate(rates)]
     back = ["mx = " + z("mx")]
-    back += _trig_lines(codegen.scalar_block(step_vjp, [[z(t) for t in taped_q], [z(v) for v in rates], ["h"],
-                                                        [z(g) for g in QB]],
-                                             [[f"g{k}" for k in range(4)], wbar], "v_"), track)
+    vjp = codegen.scalar_block(step_vjp, [[z(t) for t in taped_q], [z(v) for v in rates], ["h"], [z(g) for g in QB]],
+                               [[f"g{k}" for k in range(4)], wbar], "v_")
+    back += _trig_lines(_safe_sqrt(vjp), track)
     back += [f"{z(g)} = g{k}" for k, g in enumerate(QB)] + [f"{z(u)} = {u}" for u in wbar] + [f"{z('mx')} = mx"]
     # the node's wbar moved to fixed slots here too: the adjoint's loop read it at an offset
     # that depends on the node, and was not vectorised (lane_source's writes at such offsets are)
@@ -345,6 +357,20 @@ def _compiled(name: str, x: ca.MX, outputs: list) -> ca.Function:
     return ca.Function(name, [x], outputs)
 
 
+class _TerminalMap:
+    """The terminal function on every row (numba), with :func:`_safe_sqrt`."""
+
+    def __init__(self, fn: ca.Function):
+        source = codegen.map_source(fn).splitlines()
+        self._kernel, self._nnz = _load_numba("\n".join(_safe_sqrt(source)) + "\n"), fn.nnz_out(0)
+
+    def __call__(self, *rows: np.ndarray) -> np.ndarray:
+        rows = [np.ascontiguousarray(r, dtype=float) for r in rows]
+        out = np.empty((rows[0].shape[0], self._nnz))
+        self._kernel(*rows, out)
+        return out
+
+
 class _AtSteps:
     """The problem as the symbolic form sees it, integrated with ``steps`` steps
     (symbolic.py reads the step count from ``steps`` and ``nodes`` alone)."""
@@ -376,7 +402,7 @@ class Gradient:
             # the compiled code is shared by every instance of a robot + family + scheme (_load_numba
             # caches it by source; the instance's constants are run-time arguments)
             self.kernel = AdjointKernel(problem.robot, problem.traj, problem.scheme, problem.frame)
-            self.terminal = RowMap(terminal_function(problem), problem.backend)
+            self.terminal = _TerminalMap(terminal_function(problem))
 
     def casadi(self, steps: int) -> ca.Function:
         """CasADi's gradient of the penalised objective integrated with ``steps`` steps

@@ -204,3 +204,17 @@ def test_inertial_rate_frame(paper):
     for i in np.flatnonzero(result["steps"] == p.steps):
         assert rel(G[i], np.asarray(grad(X[i])).ravel()) < 1e-9
     assert rel(G, paper.value_and_gradient(X)[1]) > 1e-6  # the frame matters
+
+
+def test_stationary_path_has_a_finite_gradient():
+    # x = 0 of a closed joint loop: no joint moves, every Magnus step rotates by exactly 0 and the
+    # joint error is exactly 0: the reverse mode of |theta| and of |phi_0 - phi(t_f)| is 0/0 there
+    # (CasADi's gradient is NaN); the adjoint takes the limit (the step) and the subgradient 0 (the norm)
+    p = sbms_bench.get_problem("sbms:planar-3r/reorient-and-return/sine-polynomial-d6/i1")
+    assert p.gradient_method == "adjoint"
+    x = np.random.default_rng(0).uniform(p.lower, p.upper) * 1e-3
+    _, G = p.value_and_gradient(np.vstack([np.zeros(p.dim), x]))
+    assert np.all(np.isfinite(G))
+    # to first order a closed joint loop does not turn the base: the gradient at 0 vanishes
+    assert np.linalg.norm(G[0]) < 1e-5 * np.linalg.norm(G[1])
+    assert rel(central_differences(p, x), G[1]) < 1e-5

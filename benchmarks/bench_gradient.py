@@ -75,6 +75,18 @@ def test_casadi_gradient_point(benchmark, problem, grad_batch, casadi_gradient):
     record(benchmark, "grad_casadi", "CasADi reverse mode, JIT-compiled (solvers/ipopt.py), one point", CASADI_POINTS)
 
 
+@pytest.mark.benchmark(group="gradient")
+def test_adjoint_kernel_alone(benchmark, problem, grad_batch):
+    """Where value_and_gradient's time goes beyond evaluate: the adjoint kernel
+    (forward sweep with tape, reverse sweep) on the same rows and step counts."""
+    result = problem.evaluate_full(grad_batch)
+    b, psif, _ = problem.split(problem.check(grad_batch))
+    kernel, seeds = problem._gradient.kernel, np.ones((GRAD_POP, 4))
+    benchmark.pedantic(kernel, args=(b, psif, seeds, result["steps"], problem.spec.q0), rounds=40, iterations=1,
+                       warmup_rounds=2)
+    record(benchmark, "grad_kernel", "part of it: the adjoint kernel alone", GRAD_POP)
+
+
 @pytest.mark.benchmark(group="gradient-paired")
 def test_gradient_ratios(benchmark, problem, grad_batch, casadi_gradient, capsys):
     """Per round: evaluate of the batch, value_and_gradient of the batch, the CasADi

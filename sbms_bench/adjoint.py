@@ -42,8 +42,8 @@ import casadi as ca
 import numpy as np
 
 from . import codegen
-from .kernels import (ANCHOR_EVERY, LANES, TAYLOR_LIMIT, _SINCOS, _TRIG_CALL, _load_numba, _Parts, _taylor,
-                      kernel_parameters)
+from .kernels import (ANCHOR_EVERY, LANES, TAYLOR_LIMIT, _SINCOS, _TRIG_CALL, _load_numba, _padding, _Parts,
+                      _taylor, kernel_parameters)
 from .model import Robot
 
 QS = ["qw", "qx", "qy", "qz"]
@@ -237,7 +237,8 @@ def adjoint_source(robot: Robot, traj, scheme: str, frame: str = "base", exact: 
             f"    for blk in range(0, B.shape[0], {LANES}):",
             f"        lanes = min({LANES}, B.shape[0] - blk)"]
     src += loop("        ", init)
-    src += ["        for st in range(nsteps):", f"            base = st * {m}", f"            ro = st * {per_step * LANES}"]
+    src += ["        for st in range(nsteps):", f"            base = st * {m}",
+            f"            ro = st * {per_step * LANES}"]
     if not exact:
         src += [f"            if st % {ANCHOR_EVERY} == 0:"] + loop("                ", anchor)
     src += [f"            for j in range({m}):"] + loop("                ", node)
@@ -274,14 +275,18 @@ class AdjointKernel:
 
     def _run(self, kernel, b, psif, seeds, steps, q0):
         pop = b.shape[0]
+        pad = _padding(pop)
+        if pad:  # as AttitudeKernel: a full SIMD vector beats a scalar remainder of 2-3 rows
+            b, psif, seeds = (np.concatenate([a, np.repeat(a[-1:], pad, axis=0)]) for a in (b, psif, seeds))
         S = np.ascontiguousarray(self._nodes(self.scheme, int(steps)))
-        if self._tapes[0].size < int(steps) * self.per_step * LANES:  # kept between calls: 2.6 MB at 480 steps (paper-6dof)
+        # the tapes are kept between calls: 2.6 MB at 480 steps on paper-6dof (42 MB at 7680)
+        if self._tapes[0].size < int(steps) * self.per_step * LANES:
             m = S.size // int(steps)
             self._tapes = (np.empty(int(steps) * self.per_step * LANES),
                            np.empty(int(steps) * m * self.per_node * LANES))
-        qf, gb, gp, largest = np.empty((pop, 4)), np.empty(b.shape), np.empty(psif.shape), np.empty(pop)
+        qf, gb, gp, largest = np.empty((pop + pad, 4)), np.empty(b.shape), np.empty(psif.shape), np.empty(pop + pad)
         kernel(b, psif, S, self.parameters, q0, seeds, qf, gb, gp, largest, *self._tapes)
-        return qf, gb, gp, largest
+        return qf[:pop], gb[:pop], gp[:pop], largest[:pop]
 
     def __call__(self, b, psif, seeds, steps, q0):
         b, psif = np.ascontiguousarray(b, dtype=float), np.ascontiguousarray(psif, dtype=float)

@@ -160,7 +160,8 @@ def test_limited_problem_falls_back_to_casadi():
     p = sbms_bench.get_problem("paper-6dof-limited")
     assert p.gradient_method == "casadi"
     rng = np.random.default_rng(2)
-    X = np.vstack([0.02 * rng.uniform(p.lower, p.upper, size=(2, p.dim)), rng.uniform(p.lower, p.upper, size=(1, p.dim))])
+    X = np.vstack([0.02 * rng.uniform(p.lower, p.upper, size=(2, p.dim)),
+                   rng.uniform(p.lower, p.upper, size=(1, p.dim))])
     result, G = p.value_and_gradient(X, full=True)
     assert np.array_equal(result["objective"], p.evaluate(X))
     from sbms_bench.symbolic import penalised_objective

@@ -139,14 +139,14 @@ def _trig_lines(lines: list[str], track: str | None) -> list[str]:
     return out
 
 
-def adjoint_source(robot: Robot, traj, scheme: str, frame: str = "base", exact: bool = False) -> str:
+def adjoint_source(robot: Robot, traj, scheme: str, frame: str = "base",
+                   exact: bool = False) -> tuple[str, tuple[int, int]]:
     """(source, (per step, per node)): a numba kernel (B, PSIF, S, P, q0, G, qf, GB,
     GPSIF, largest, T, U) and its tapes' doubles per lane. For every
     row, the final quaternion ``qf`` of the forward sweep and the adjoint
     G^T dq_f/db -> ``GB``, G^T dq_f/dpsi_f -> ``GPSIF`` (G: the seeds, rows of
-    (pop, 4)); ``largest`` as in lane_source (the largest Taylor argument, scaled to
-    TAYLOR_LIMIT; the row must be redone with ``exact=True`` where it exceeds
-    it). ``T``, ``U``: the tapes, flat, at least steps * per step * LANES and steps
+    (pop, 4)); ``largest``: the largest argument the row gave a Taylor series (where
+    it exceeds TAYLOR_LIMIT the row must be redone with ``exact=True``). ``T``, ``U``: the tapes, flat, at least steps * per step * LANES and steps
     * m * per node * LANES doubles (flat: views of a 2-D tape, made in the loop
     nest, kept LLVM from vectorising every loop).
 

@@ -200,13 +200,15 @@ class PlanningProblem:
         """How ``value_and_gradient`` differentiates: "adjoint" (the compiled discrete
         adjoint, :mod:`sbms_bench.adjoint`) or "casadi" (CasADi's reverse mode of
         ``symbolic.penalised_objective``, per row: limits, the deviation term, the
-        numpy back end)."""
+        numpy back end). Asking builds the gradient (the adjoint kernel compiles on
+        the first use of a robot and family, ~10 s, then comes from the disk cache)."""
         return self._gradient.method
 
     def value_and_gradient(self, X, full: bool = False):
         """(f (pop,), G (pop, dim)): the objective, bit for bit that of ``evaluate``,
         and its exact gradient (of the discretisation each row was evaluated
-        with: its refined step count included). ``full=True``: (the
+        with: its refined step count included; a row carrying a penalty gets
+        CasADi's gradient of the penalised objective). ``full=True``: (the
         ``evaluate_full`` dict, G)."""
         X = self.check(X)
         result = self.evaluate_full(X)

@@ -34,13 +34,10 @@ def grad_batch(problem):
 @pytest.fixture(scope="module")
 def casadi_gradient(problem):
     """What solvers/ipopt.py ``_gradient_function`` builds: ca.gradient of
-    ``casadi_objective``, JIT-compiled to C at -O2 (sbms_bench.adjoint._compiled, the
-    same options; built here so that the benchmark does not depend on which
-    ``sbms_solvers`` the environment installed)."""
-    from sbms_bench.adjoint import _compiled
+    ``casadi_objective``, JIT-compiled to C at -O2 (sbms_bench.derivatives)."""
+    from sbms_bench.derivatives import gradient_function
 
-    x = ca.MX.sym("x", problem.dim)
-    return _compiled("gradient", x, [ca.gradient(problem.casadi_objective(x), x)])
+    return gradient_function(problem.casadi_objective)
 
 
 @pytest.mark.benchmark(group="gradient")
@@ -122,3 +119,37 @@ def test_gradient_ratios(benchmark, problem, grad_batch, casadi_gradient, capsys
               f"\n  value_and_gradient / evaluate    {ratio:.2f} x  (target <= {TARGET:g} x: "
               f"{'MET' if ratio <= TARGET else 'NOT MET'})"
               f"\n  CasADi / value_and_gradient      {speedup:.1f} x")
+
+
+@pytest.mark.benchmark(group="gradient-paired")
+def test_casadi_work_ratios(benchmark, problem, grad_batch, capsys):
+    """The basis of the CasADi prices (planning.DERIVATIVE_PRICES): CasADi's
+    objective, its reverse-mode gradient and its exact Hessian, all three in
+    CasADi's virtual machine, timed round by round on the same points."""
+    f = problem.casadi_objective
+    x = ca.MX.sym("x", problem.dim)
+    g = ca.Function("g", [x], [ca.gradient(f(x), x)])
+    h = ca.Function("h", [x], [ca.hessian(f(x), x)[0]])
+    points = [ca.DM(v) for v in grad_batch[:4]]
+    for fn in (f, g, h):
+        fn(points[0])
+    times = {"f": [], "g": [], "h": []}
+
+    def round_():
+        for point in points:
+            for name, fn in (("f", f), ("g", g), ("h", h)):
+                t0 = time.perf_counter()
+                fn(point)
+                times[name].append(time.perf_counter() - t0)
+
+    benchmark.pedantic(round_, rounds=3, iterations=1)
+    F, G, H = (np.array(times[k]) for k in "fgh")
+    info = {"objective_vm_ms": 1e3 * float(np.median(F)), "gradient_vm_ms": 1e3 * float(np.median(G)),
+            "hessian_vm_ms": 1e3 * float(np.median(H)), "gradient_over_objective": float(np.median(G / F)),
+            "hessian_over_objective": float(np.median(H / F))}
+    benchmark.extra_info.update(info)
+    with capsys.disabled():
+        print(f"\nCasADi virtual machine, paper-6dof, {F.size} paired calls (median ms):"
+              f"\n  objective {info['objective_vm_ms']:.2f}, gradient {info['gradient_vm_ms']:.2f} "
+              f"({info['gradient_over_objective']:.1f} x), Hessian {info['hessian_vm_ms']:.1f} "
+              f"({info['hessian_over_objective']:.0f} x)")

@@ -165,3 +165,38 @@ def test_floor_paper_iteration(benchmark, problem):
               f"{FLOORS['paper generation'] * 1e3:.3f} ms for its {POPSIZE} candidates: overhead >= {cma_floor:.1%}"
               f"\nIPOPT (L-BFGS, no callbacks) {FLOORS['ipopt'] * 1e3:.3f} ms/iteration vs one value + gradient "
               f"{FLOORS['paper iteration'] * 1e3:.3f} ms: overhead >= {ipopt_floor:.1%}")
+
+
+def test_pycma_transform_per_candidate(benchmark, problem, capsys):
+    """pycma's BoundTransform applied one candidate at a time (what cmaes replaced by
+    one array operation, solvers/cmaes.py into_box) against the paper objective's
+    work for the same generation."""
+    import cma
+
+    from sbms_solvers.cmaes import into_box
+
+    box = cma.BoundTransform([0.0, 1.0]).bounds_tf  # as solvers/cmaes.py builds it
+    G = np.random.default_rng(3).normal(0.5, 0.4, (POPSIZE, DIM))
+    X = np.random.default_rng(1).uniform(problem.lower, problem.upper, (POPSIZE, DIM))
+    problem.evaluate(X)
+    per, whole, work = [], [], []
+
+    def round_():
+        t0 = time.perf_counter()
+        [box(g) for g in G]
+        t1 = time.perf_counter()
+        into_box(G, box)
+        t2 = time.perf_counter()
+        problem.evaluate(X)
+        t3 = time.perf_counter()
+        per.append(t1 - t0)
+        whole.append(t2 - t1)
+        work.append(t3 - t2)
+
+    benchmark.pedantic(round_, rounds=200, iterations=1, warmup_rounds=5)
+    p, w, e = (float(np.median(a)) for a in (per, whole, work))
+    benchmark.extra_info.update({"per_candidate_ms": p * 1e3, "whole_ms": w * 1e3, "objective_ms": e * 1e3})
+    with capsys.disabled():
+        print(f"\npycma BoundTransform, {POPSIZE} candidates one at a time: {p * 1e3:.3f} ms "
+              f"({p / e:.0%} of the generation's objective work, {e * 1e3:.3f} ms); "
+              f"the whole population at once (into_box): {w * 1e3:.3f} ms ({w / e:.1%})")

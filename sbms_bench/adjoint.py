@@ -32,11 +32,7 @@ the very expression of ``casadi_objective``, applied per row by a numba map.
 
 from __future__ import annotations
 
-import atexit
-import os
 import re
-import shutil
-import tempfile
 
 import casadi as ca
 import numpy as np
@@ -345,23 +341,6 @@ def covers(problem) -> str | None:
     return None
 
 
-def _compiled(name: str, x: ca.MX, outputs: list) -> ca.Function:
-    """x -> outputs compiled to C when gcc is there (SBMS_BENCH_JIT=0: CasADi's virtual
-    machine), in a temporary folder: as solvers/ipopt.py does for its gradient."""
-    if os.environ.get("SBMS_BENCH_JIT", "1") != "0" and shutil.which("gcc"):
-        try:
-            folder = tempfile.mkdtemp(prefix="sbms_bench_jit_")
-            atexit.register(shutil.rmtree, folder, ignore_errors=True)
-            fn = ca.Function(name, [x], outputs, {
-                "jit": True, "compiler": "shell", "jit_cleanup": False, "jit_name": f"sbms_{name}",
-                "jit_options": {"flags": ["-O2"], "verbose": False, "directory": folder, "cleanup": False}})
-            fn(np.zeros(x.numel()))
-            return fn
-        except RuntimeError:
-            pass
-    return ca.Function(name, [x], outputs)
-
-
 class _TerminalMap:
     """The terminal function on every row (numba), with :func:`_safe_sqrt`."""
 
@@ -414,12 +393,13 @@ class Gradient:
         (a refined row's own discretisation: compiled once per step count)."""
         steps = int(steps)
         if steps not in self._casadi:
+            from .derivatives import compiled
             from .symbolic import penalised_objective
 
             problem = self.problem if steps == self.problem.steps else _AtSteps(self.problem, steps)
             objective = penalised_objective(problem)
             x = ca.MX.sym("x", self.problem.dim)
-            self._casadi[steps] = _compiled(f"penalised_gradient_{steps}", x, [ca.gradient(objective(x), x)])
+            self._casadi[steps] = compiled(f"penalised_gradient_{steps}", x, [ca.gradient(objective(x), x)])
         return self._casadi[steps]
 
     def _by_casadi(self, X: np.ndarray, steps: np.ndarray) -> np.ndarray:

@@ -38,6 +38,12 @@ from .quaternion import angle_between, distance, matrix, to_matrix
 # Bump when a change to the model, trajectory, kernels or scoring changes objective
 # values: stored runs of the old code then count as stale and are recomputed.
 EVALUATION_VERSION = 2  # 2: instance data are kernel arguments (rounding of q moved by ~1e-13)
+# What derivatives cost, in evaluations (Budget.prices, charged to solvers that use
+# them): the work ratio within one implementation, measured on paper-6dof by
+# benchmarks/bench_gradient.py (docs/performance.md, "Value and gradient"). A value
+# with its adjoint gradient took 3.3x an evaluate per row: 1 + 3. In CasADi's virtual
+# machine a gradient took 4.8x and a Hessian 109x its own objective: 1 + 4, 1 + 109.
+DERIVATIVE_PRICES = {"adjoint": 3, "casadi": 4, "hessian": 109}
 # grid on which evaluate() finds the peak joint speed and acceleration of limited
 # problems (each peak refined by a parabola through its three samples)
 LIMIT_SAMPLES = 801
@@ -203,6 +209,15 @@ class PlanningProblem:
         numpy back end). Asking builds the gradient (the adjoint kernel compiles on
         the first use of a robot and family, ~10 s, then comes from the disk cache)."""
         return self._gradient.method
+
+    @property
+    def derivative_prices(self) -> dict[str, int]:
+        """Evaluations charged per gradient (beside its value) and per Hessian
+        (DERIVATIVE_PRICES; the gradient's by the method that computes it)."""
+        from .adjoint import covers
+
+        method = "casadi" if covers(self) else "adjoint"
+        return {"gradient": DERIVATIVE_PRICES[method], "hessian": DERIVATIVE_PRICES["hessian"]}
 
     def value_and_gradient(self, X, full: bool = False):
         """(f (pop,), G (pop, dim)): the objective, bit for bit that of ``evaluate``,

@@ -1,15 +1,19 @@
 """Binary encoding shared by the binary solvers (``qga``, ``ga``).
 
 A chromosome is a boolean array of length ``dim * bits``: variable ``j`` owns
-the bits ``[j*bits, (j+1)*bits)``, most significant bit first, in *standard*
-(plain, not Gray) binary. Its integer value ``k`` in ``[0, 2**bits - 1]`` maps
-linearly onto the box,
+the bits ``[j*bits, (j+1)*bits)``, most significant bit first, in standard
+binary (``coding="binary"``, what ``qga`` uses) or in reflected Gray code
+(``coding="gray"``, ``ga``'s default). A Gray field is first turned into
+standard binary by a cumulative XOR from the most significant bit on (bit
+``i`` of the binary number is the XOR of Gray bits ``0..i``), exactly the
+toolbox's ``rem(cumsum(Chrom(:, idx)')', 2)`` in ``bs2rv`` with ``code = 1``.
+The integer value ``k`` in ``[0, 2**bits - 1]`` then maps linearly onto the box,
 
     x_j = lower_j + (upper_j - lower_j) * k / (2**bits - 1),
 
-so the all-zero string decodes to ``lower`` and the all-one string to
-``upper`` exactly (the Sheffield GA toolbox's ``bs2rv`` with ``Code='bin'``,
-arithmetic scaling and both bounds included). The result is clipped to the box
+so the all-zero string decodes to ``lower`` and the all-one string (binary) or
+``1000...0`` (Gray) to ``upper`` exactly (the Sheffield GA toolbox's ``bs2rv``
+with arithmetic scaling and both bounds included). The result is clipped to the box
 to absorb floating-point rounding, so a decoded point is never outside it.
 With ``bits <= 52`` every ``k`` is exact in float64; near the top of that range
 the grid step ``(upper - lower) / (2**bits - 1)`` can be finer than float64
@@ -22,6 +26,7 @@ import numpy as np
 
 MIN_BITS = 2
 MAX_BITS = 52
+CODINGS = ("gray", "binary")
 
 
 def place_values(bits: int) -> np.ndarray:
@@ -29,12 +34,34 @@ def place_values(bits: int) -> np.ndarray:
     return np.ldexp(1.0, np.arange(bits - 1, -1, -1))
 
 
-def decode(chromosomes, lower, upper, bits: int) -> np.ndarray:
+def gray_to_binary(fields) -> np.ndarray:
+    """Standard-binary bits from Gray-coded bits, along the last axis (most significant first).
+
+    The cumulative XOR along each field: ``b_0 = g_0``, ``b_i = b_(i-1) XOR g_i``.
+    """
+    return np.bitwise_xor.accumulate(np.asarray(fields, dtype=bool), axis=-1)
+
+
+def binary_to_gray(fields) -> np.ndarray:
+    """Gray-coded bits from standard-binary bits, along the last axis: ``g_i = b_i XOR b_(i-1)``."""
+    fields = np.asarray(fields, dtype=bool)
+    out = fields.copy()
+    out[..., 1:] ^= fields[..., :-1]
+    return out
+
+
+def _check_coding(coding: str) -> None:
+    if coding not in CODINGS:
+        raise ValueError(f"coding {coding!r} is not one of {list(CODINGS)}")
+
+
+def decode(chromosomes, lower, upper, bits: int, coding: str = "binary") -> np.ndarray:
     """Real points (pop, dim) from boolean chromosomes (pop, dim*bits).
 
-    Standard binary, most significant bit first, mapped linearly onto
-    ``[lower, upper]`` with both ends reachable.
+    Standard binary or Gray code (``coding``), most significant bit first,
+    mapped linearly onto ``[lower, upper]`` with both ends reachable.
     """
+    _check_coding(coding)
     lower = np.asarray(lower, dtype=float)
     upper = np.asarray(upper, dtype=float)
     chromosomes = np.asarray(chromosomes)
@@ -42,17 +69,21 @@ def decode(chromosomes, lower, upper, bits: int) -> np.ndarray:
     dim = lower.shape[0]
     if chromosomes.shape[1] != dim * bits:
         raise ValueError(f"chromosomes have {chromosomes.shape[1]} bits, expected {dim} x {bits}")
-    k = chromosomes.reshape(pop, dim, bits).astype(float) @ place_values(bits)  # exact integers
+    fields = chromosomes.reshape(pop, dim, bits)
+    if coding == "gray":
+        fields = gray_to_binary(fields)
+    k = fields.astype(float) @ place_values(bits)  # exact integers
     t = k / (2.0 ** bits - 1.0)
     return np.clip(lower + (upper - lower) * t, lower, upper)
 
 
-def encode(X, lower, upper, bits: int) -> np.ndarray:
+def encode(X, lower, upper, bits: int, coding: str = "binary") -> np.ndarray:
     """Boolean chromosomes (pop, dim*bits) of the grid points nearest to ``X``.
 
-    The inverse of :func:`decode` up to the grid resolution
+    The inverse of :func:`decode` (same ``coding``) up to the grid resolution
     ``(upper - lower) / (2**bits - 1)``; points outside the box are clipped first.
     """
+    _check_coding(coding)
     lower = np.asarray(lower, dtype=float)
     upper = np.asarray(upper, dtype=float)
     X = np.atleast_2d(np.asarray(X, dtype=float))
@@ -60,5 +91,7 @@ def encode(X, lower, upper, bits: int) -> np.ndarray:
     t = np.clip((X - lower) / span, 0.0, 1.0)
     k = np.rint(t * (2.0 ** bits - 1.0)).astype(np.uint64)
     shifts = np.arange(bits - 1, -1, -1, dtype=np.uint64)
-    out = (k[:, :, None] >> shifts) & np.uint64(1)
-    return out.astype(bool).reshape(X.shape[0], -1)
+    out = ((k[:, :, None] >> shifts) & np.uint64(1)).astype(bool)
+    if coding == "gray":
+        out = binary_to_gray(out)
+    return out.reshape(X.shape[0], -1)

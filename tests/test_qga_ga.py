@@ -57,6 +57,72 @@ def test_encode_decode_round_trip(bits):
     np.testing.assert_array_equal(_binary.encode(X, lower, upper, bits), chrom)
 
 
+# 3-bit reflected Gray code in order: the k-th string encodes the integer k
+GRAY3 = ["000", "001", "011", "010", "110", "111", "101", "100"]
+
+
+def _bits(strings):
+    return np.array([[c == "1" for c in s] for s in strings])
+
+
+def test_gray_known_codes():
+    np.testing.assert_array_equal(_binary.gray_to_binary(_bits(GRAY3)).astype(int) @ [4, 2, 1], np.arange(8))
+    np.testing.assert_array_equal(_binary.binary_to_gray(_bits([format(k, "03b") for k in range(8)])),
+                                  _bits(GRAY3))
+    # decoded on a box: the k-th code is lower + span * k / 7, each field on its own
+    lower, upper = np.array([-1.0, 10.0]), np.array([6.0, 17.0])
+    chrom = np.hstack([_bits(GRAY3), _bits(GRAY3[::-1])])
+    X = _binary.decode(chrom, lower, upper, 3, "gray")
+    np.testing.assert_allclose(X[:, 0], -1.0 + np.arange(8))
+    np.testing.assert_allclose(X[:, 1], 17.0 - np.arange(8))
+
+
+def test_gray_to_binary_matches_the_integer_formula():
+    # g = k ^ (k >> 1) for every 9-bit k; the cumulative XOR must give k back
+    k = np.arange(2 ** 9)
+    gray = k ^ (k >> 1)
+    fields = (gray[:, None] >> np.arange(8, -1, -1)) & 1
+    np.testing.assert_array_equal(_binary.gray_to_binary(fields.astype(bool)).astype(int) @ (2 ** np.arange(8, -1, -1)),
+                                  k)
+
+
+@pytest.mark.parametrize("bits", [2, 20, 40])
+def test_gray_encode_decode_round_trip(bits):
+    rng = np.random.default_rng(2)
+    lower, upper = -np.ones(4), np.array([1.0, 2.0, 3.0, 4.0])
+    chrom = rng.random((30, 4 * bits)) < 0.5
+    X = _binary.decode(chrom, lower, upper, bits, "gray")
+    assert np.all((X >= lower) & (X <= upper))
+    np.testing.assert_array_equal(_binary.encode(X, lower, upper, bits, "gray"), chrom)
+    # the same points read as Gray and as the binary strings they stand for
+    binary = _binary.gray_to_binary(chrom.reshape(30, 4, bits)).reshape(30, -1)
+    np.testing.assert_array_equal(_binary.decode(binary, lower, upper, bits, "binary"), X)
+
+
+def test_gray_decode_bounds_and_neighbours():
+    lower, upper = np.array([-5.12, 0.0, -3e-3]), np.array([5.12, 1.0, 3e-3])
+    bits = 6
+    zeros = np.zeros((1, 3 * bits), bool)
+    top = np.tile(np.r_[True, np.zeros(bits - 1, bool)], 3)[None, :]  # Gray 100000 = 2**bits - 1
+    np.testing.assert_array_equal(_binary.decode(zeros, lower, upper, bits, "gray")[0], lower)
+    np.testing.assert_array_equal(_binary.decode(top, lower, upper, bits, "gray")[0], upper)
+    assert np.all(_binary.decode(np.ones((1, 3 * bits), bool), lower, upper, bits, "gray") < upper)
+    # neighbouring grid points differ in exactly one bit in Gray code (not in binary: 011111 -> 100000)
+    t = np.arange(2 ** bits) / (2 ** bits - 1)
+    X = lower + (upper - lower) * t[:, None]
+    for coding, most in (("gray", 1), ("binary", bits)):
+        chrom = _binary.encode(X, lower, upper, bits, coding).reshape(-1, 3, bits)
+        flips = (chrom[1:] != chrom[:-1]).sum(axis=2)
+        assert flips.min() == 1 and flips.max() == most
+
+
+def test_unknown_coding_is_refused():
+    with pytest.raises(ValueError):
+        _binary.decode(np.zeros((1, 4), bool), [0.0], [1.0], 4, "grey")
+    with pytest.raises(ValueError):
+        _binary.encode([[0.5]], [0.0], [1.0], 4, "grey")
+
+
 # --- the rotation table ----------------------------------------------------
 
 def _prob_one(alpha, beta):

@@ -2,8 +2,9 @@
 
 The generational loop of the toolbox's demonstration scripts: ``crtbp`` an
 initial binary population, then per generation ``ranking`` -> ``select('sus')``
--> ``recombin('xovsp')`` -> ``mut`` -> evaluate -> ``reins`` (fitness based).
-Everything is vectorised over the population and the bits.
+-> ``recombin('xovsp')`` -> ``mut`` -> evaluate -> ``reins`` (fitness based),
+with ``sga.m``'s field descriptor (Gray code, arithmetic scale, both bounds
+included) by default. Everything is vectorised over the population and the bits.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from scipy.stats import rankdata
 
 from sbms_bench.solvers import SolverError, register_solver
 
-from ._binary import MAX_BITS, MIN_BITS, decode
+from ._binary import CODINGS, MAX_BITS, MIN_BITS, decode
 
 
 def ranking(objective, pressure=2.0):
@@ -75,11 +76,11 @@ def reins(objective, offspring_objective, n_offspring):
     return np.argsort(objective, kind="stable")[len(objective) - n_offspring:]
 
 
-@register_solver("ga", description="binary genetic algorithm (Sheffield GA toolbox: ranking, SUS, single-point "
-                                   "crossover, bit-flip mutation, elitist reinsertion)",
+@register_solver("ga", description="binary genetic algorithm (Sheffield GA toolbox sga.m: Gray-coded by default, "
+                                   "ranking, SUS, single-point crossover, bit-flip mutation, elitist reinsertion)",
                  limits={"population": (2, None), "bits": (MIN_BITS, MAX_BITS), "pressure": (1.0, 2.0),
-                         "crossover": (0.0, 1.0), "gap": (1e-9, 1.0)})
-def ga(problem, rng, population=40, bits=20, pressure=2.0, crossover=0.7, mutation=None, gap=0.9):
+                         "crossover": (0.0, 1.0), "gap": (1e-9, 1.0), "coding": CODINGS})
+def ga(problem, rng, population=40, bits=20, pressure=2.0, crossover=0.7, mutation=None, gap=0.9, coding="gray"):
     """Binary genetic algorithm as in the Sheffield GA toolbox (Chipperfield et al. 1994), minimising.
 
     Parameters
@@ -91,9 +92,9 @@ def ga(problem, rng, population=40, bits=20, pressure=2.0, crossover=0.7, mutati
     population : int, default 40
         Number of individuals (toolbox ``NIND``).
     bits : int, default 20
-        Bits per variable (chromosome length ``L = dim * bits``), standard binary,
-        most significant bit first, decoded linearly onto ``[lower, upper]``
-        (``bs2rv`` with binary code and arithmetic scaling).
+        Bits per variable (chromosome length ``L = dim * bits``), most
+        significant bit first, decoded linearly onto ``[lower, upper]``
+        (``bs2rv`` with arithmetic scaling, both bounds included).
     pressure : float, default 2.0
         Selective pressure of linear ranking, in [1, 2] (``ranking``).
     crossover : float, default 0.7
@@ -105,6 +106,11 @@ def ga(problem, rng, population=40, bits=20, pressure=2.0, crossover=0.7, mutati
     gap : float, default 0.9
         Generation gap (``GGAP``): ``max(floor(gap*population + 0.5), 2)`` offspring
         are bred and evaluated each generation and replace the worst parents.
+    coding : {"gray", "binary"}, default "gray"
+        How a variable's bits are read (``bs2rv``'s ``code``): ``"gray"`` is the
+        toolbox demonstration ``sga.m``'s field descriptor (``code = 1``);
+        ``"binary"`` is standard binary (``code = 0``), this solver's only coding
+        before the option existed.
 
     Notes
     -----
@@ -140,12 +146,12 @@ def ga(problem, rng, population=40, bits=20, pressure=2.0, crossover=0.7, mutati
     lower, upper = problem.lower, problem.upper
 
     chromosomes = rng.random((n, length)) < 0.5
-    f = np.array(problem.evaluate(decode(chromosomes, lower, upper, bits)), dtype=float)
+    f = np.array(problem.evaluate(decode(chromosomes, lower, upper, bits, coding)), dtype=float)
     problem.log_iteration(mean=float(np.mean(f)))
     while True:
         parents = chromosomes[sus(rng, ranking(f, pressure), n_off)]
         offspring = mut(rng, xovsp(rng, parents, crossover), mutation)
-        f_off = problem.evaluate(decode(offspring, lower, upper, bits))
+        f_off = problem.evaluate(decode(offspring, lower, upper, bits, coding))
         replaced = reins(f, f_off, n_off)
         chromosomes[replaced], f[replaced] = offspring, f_off
         problem.log_iteration(mean=float(np.mean(f)))

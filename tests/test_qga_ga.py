@@ -191,6 +191,39 @@ def test_rotation_vectorised_matches_per_bit():
             assert angles[i, j] == one[0, 0]
 
 
+# --- the defaults, bit for bit ----------------------------------------------------
+# Recorded with the code before the option coding existed: rastrigin, dim 5,
+# budget 1200, seed 3. ga with coding="binary" must still give these exactly.
+
+OLD_RUNS = {
+    ("ga", ()): (7.91240245478734, [-0.016967789619244833, -1.0459140833988982, -1.0098398302458103,
+                                    -2.0096747681377103, -0.9588339222277851], 18766.3574336366),
+    ("ga", (("bits", 7), ("gap", 0.5), ("population", 11))):
+        (8.991961155949639, [1.975433070866142, -1.0078740157480315, 1.0078740157480324, -0.9272440944881888,
+                             1.0078740157480324], 14901.416937228594),
+}
+
+
+@pytest.fixture(scope="module")
+def rastrigin5():
+    return sbms_bench.get_problem("rastrigin", dim=5)
+
+
+@pytest.mark.parametrize("key", [k for k in OLD_RUNS if k[0] == "ga"])
+def test_ga_binary_is_the_old_ga(rastrigin5, key):
+    fun, x, best_sum = OLD_RUNS[key]
+    r = minimize(rastrigin5, "ga", budget=1200, seed=3, coding="binary", **dict(key[1]))
+    assert r.fun == fun and r.x.tolist() == x and float(np.sum(r.history["best"])) == best_sum
+
+
+def test_ga_coding_changes_the_run(rastrigin5):
+    default = minimize(rastrigin5, "ga", budget=1200, seed=3)
+    gray = minimize(rastrigin5, "ga", budget=1200, seed=3, coding="gray")
+    binary = minimize(rastrigin5, "ga", budget=1200, seed=3, coding="binary")
+    np.testing.assert_array_equal(default.history["best"], gray.history["best"])
+    assert gray.history["best"][0] != binary.history["best"][0]  # the same first bits, read two ways
+
+
 # --- H_epsilon and migration ----------------------------------------------
 
 def test_h_epsilon_keeps_probabilities_inside():
@@ -361,7 +394,8 @@ def test_defaults():
     assert get_solver("qga").defaults == {"population": 40, "bits": 20, "delta": 0.01 * np.pi, "epsilon": 0.0,
                                           "migration": "none", "groups": 5, "migration_period": 100}
     assert get_solver("ga").defaults == {"population": 40, "bits": 20, "pressure": 2.0, "crossover": 0.7,
-                                         "mutation": None, "gap": 0.9}
+                                         "mutation": None, "gap": 0.9, "coding": "gray"}
+    assert get_solver("ga").limits["coding"] == ("gray", "binary")
 
 
 @pytest.mark.parametrize("solver, bad", [
@@ -371,6 +405,7 @@ def test_defaults():
     ("ga", {"population": 1}), ("ga", {"bits": 60}), ("ga", {"pressure": 2.5}), ("ga", {"pressure": 0.5}),
     ("ga", {"crossover": 1.1}), ("ga", {"mutation": 1.5}), ("ga", {"mutation": -0.1}), ("ga", {"mutation": "x"}),
     ("ga", {"gap": 0.0}), ("ga", {"gap": 1.2}),
+    ("ga", {"coding": "grey"}), ("ga", {"coding": True}),
 ])
 def test_bad_hyperparameters(rastrigin, solver, bad):
     with pytest.raises(SolverError):

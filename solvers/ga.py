@@ -68,12 +68,17 @@ def mut(rng, chromosomes, probability):
 
 
 def reins(objective, offspring_objective, n_offspring):
-    """Indices of the parents the offspring replace (toolbox ``reins``, fitness based).
+    """Indices of the parents the offspring replace, in order (toolbox ``reins``, fitness based).
 
-    The ``n_offspring`` worst parents (highest objective; later index first
-    replaced among equals) are replaced, so the best parents always survive.
+    Offspring ``i`` replaces parent ``reins(...)[i]``. As the toolbox's
+    ``[~, ChIx] = sort(-ObjVCh); PopIx = ChIx(1:NIns)`` with every offspring
+    inserted (``SelIx = 1:NIns``): the parents in descending objective, worst
+    first, and among equal objectives the lower index first (MATLAB's ``sort``
+    is stable), so the first offspring takes the worst parent's place and the
+    best parents always survive. ``offspring_objective`` is unused: all
+    offspring are inserted (the toolbox sorts them only when ``NIns < NSEL``).
     """
-    return np.argsort(objective, kind="stable")[len(objective) - n_offspring:]
+    return np.argsort(-np.asarray(objective, dtype=float), kind="stable")[:n_offspring]
 
 
 @register_solver("ga", description="binary genetic algorithm (Sheffield GA toolbox sga.m: Gray-coded by default, "
@@ -120,8 +125,10 @@ def ga(problem, rng, population=40, bits=20, pressure=2.0, crossover=0.7, mutati
     (``recombin`` with ``xovsp``), bit-flip mutation with probability ``0.7/L``
     (``mut``), evaluation of the ``n_off`` offspring, and fitness-based
     reinsertion replacing the ``n_off`` worst parents (``reins`` with
-    ``InsOpt = [1, 1]``), which keeps the best ``population - n_off`` parents:
-    elitist. The initial population is uniform random bits (``crtbp``).
+    ``InsOpt = [1, 1]``; the first offspring goes to the worst parent, equal
+    parents are replaced lower index first), which keeps the best
+    ``population - n_off`` parents: elitist. The initial population is uniform
+    random bits (``crtbp``).
 
     References
     ----------

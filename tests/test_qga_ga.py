@@ -193,7 +193,7 @@ def test_rotation_vectorised_matches_per_bit():
 
 # --- the defaults, bit for bit ----------------------------------------------------
 # Recorded with the code before the option coding existed: rastrigin, dim 5,
-# budget 1200, seed 3. ga with coding="binary" must still give these exactly.
+# budget 1200, seed 3. ga with coding="binary" and the old reinsertion must still give these exactly.
 
 OLD_RUNS = {
     ("ga", ()): (7.91240245478734, [-0.016967789619244833, -1.0459140833988982, -1.0098398302458103,
@@ -204,16 +204,25 @@ OLD_RUNS = {
 }
 
 
+def _old_reins(objective, offspring_objective, n_offspring):
+    """The reinsertion before it followed the toolbox: worst parents in ascending order, later index first on ties."""
+    return np.argsort(objective, kind="stable")[len(objective) - n_offspring:]
+
+
 @pytest.fixture(scope="module")
 def rastrigin5():
     return sbms_bench.get_problem("rastrigin", dim=5)
 
 
 @pytest.mark.parametrize("key", [k for k in OLD_RUNS if k[0] == "ga"])
-def test_ga_binary_is_the_old_ga(rastrigin5, key):
+def test_ga_binary_with_old_reinsertion_is_the_old_ga(rastrigin5, key, monkeypatch):
     fun, x, best_sum = OLD_RUNS[key]
+    monkeypatch.setattr(ga_module, "reins", _old_reins)
     r = minimize(rastrigin5, "ga", budget=1200, seed=3, coding="binary", **dict(key[1]))
     assert r.fun == fun and r.x.tolist() == x and float(np.sum(r.history["best"])) == best_sum
+    monkeypatch.undo()  # the toolbox's reinsertion places the offspring differently: another run
+    r = minimize(rastrigin5, "ga", budget=1200, seed=3, coding="binary", **dict(key[1]))
+    assert float(np.sum(r.history["best"])) != best_sum
 
 
 def test_ga_coding_changes_the_run(rastrigin5):
@@ -321,8 +330,38 @@ def test_mutation_rate():
 
 def test_reins_replaces_the_worst_parents():
     f = np.array([3.0, 9.0, 1.0, 7.0, 5.0])
-    assert sorted(ga_module.reins(f, None, 2)) == [1, 3]
-    assert sorted(ga_module.reins(f, None, 5)) == [0, 1, 2, 3, 4]
+    assert ga_module.reins(f, None, 2).tolist() == [1, 3]  # worst first: offspring 0 takes parent 1's place
+    assert ga_module.reins(f, None, 5).tolist() == [1, 3, 4, 0, 2]
+    assert ga_module.reins(np.array([2.0, np.inf, 0.0]), None, 1).tolist() == [1]
+
+
+def test_reins_ties_lower_index_first():
+    # MATLAB's stable sort(-ObjVCh): among equally bad parents the lower index is replaced first
+    f = np.array([5.0, 9.0, 1.0, 9.0, 9.0, 7.0])
+    assert ga_module.reins(f, None, 1).tolist() == [1]
+    assert ga_module.reins(f, None, 2).tolist() == [1, 3]
+    assert ga_module.reins(f, None, 4).tolist() == [1, 3, 4, 5]
+    assert ga_module.reins(np.zeros(4), None, 2).tolist() == [0, 1]
+
+
+def test_reinsertion_in_a_generation(monkeypatch):
+    # inside a run (two generations): the offspring land where the toolbox puts them
+    class Flat:  # every point equally bad: all parents tie, so the lowest indices are replaced
+        dim, lower, upper = 2, np.zeros(2), np.ones(2)
+
+        def evaluate(self, X):
+            return np.zeros(len(X))
+
+    seen = []
+    original = ga_module.reins
+
+    def spy(objective, offspring_objective, n_offspring):
+        seen.append(original(objective, offspring_objective, n_offspring))
+        return seen[-1]
+
+    monkeypatch.setattr(ga_module, "reins", spy)
+    minimize(Flat(), "ga", budget=10 + 5 + 5, seed=0, population=10, gap=0.5)
+    assert [s.tolist() for s in seen] == [[0, 1, 2, 3, 4]] * 2  # the old code replaced 5..9
 
 
 def test_ga_generation_gap(rastrigin):

@@ -1,12 +1,20 @@
-"""Quantum genetic algorithm (Han & Kim's genetic quantum algorithm / QEA).
+"""Quantum genetic algorithm: Q-bit individuals and a rotation-gate lookup table.
 
 Each individual is a string of Q-bits ``(alpha_i, beta_i)`` with
 ``alpha_i**2 + beta_i**2 = 1``; observing it gives bit ``i`` = 1 with
 probability ``beta_i**2``. The binary strings decode to real points (standard
-binary, see :mod:`sbms_solvers._binary`); the Q-bits are then turned towards
-the best solution by the rotation gate of Han & Kim's lookup table.
-The whole population is one pair of ``(population, dim*bits)`` arrays: no
-Python loop runs over individuals or bits.
+binary, see :mod:`sbms_solvers._binary`); the Q-bits are then turned by a
+rotation gate whose angle comes from a lookup table.
+
+The paper this benchmark reproduces (Chen & Zhou 2017) names the rotation gate
+but gives no table, angle, population or bit count. The default here is our
+reading: Han & Kim 2000's scheme (every individual rotated towards the one
+best-so-far solution) with the rotation table of Han & Kim 2002
+(``table="han-kim-2002"``); ``table="matlab-book"`` is the table of the ``Qgate``
+function that circulates with the MATLAB case book the defaults (40
+individuals, 20 bits per variable, 0.01 pi) come from. The whole population is
+one pair of ``(population, dim*bits)`` arrays: no Python loop runs over
+individuals or bits.
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ from sbms_bench.solvers import SolverError, register_solver
 from ._binary import MAX_BITS, MIN_BITS, decode
 
 MIGRATION_MODES = ("none", "local", "global", "both")
+TABLE_NAMES = ("han-kim-2002", "matlab-book")
 
 # ---------------------------------------------------------------------------
 # The lookup table of the rotation gate (Han & Kim 2002, Table I; the sign
@@ -45,9 +54,35 @@ SIGN = np.array([
     [0, 0, 0, 0],     # x=1 b=1 not worse
 ], dtype=float)
 
+# ---------------------------------------------------------------------------
+# The table of the MATLAB case book's ``Qgate`` (the function as circulated with
+# the book's QGA chapter, e.g. amaoshier12/QGA_MATLAB, QGA_code/QGU.m; not
+# checked against a printed copy). The book maximises and branches on
+# fitness(i) < best.fitness (x worse) and fitness(i) >= best.fitness (x at least
+# as good); the rows are in the same minimisation form as above. The "worse" rows
+# equal the 2002 table's. Where the 2002 table is 0, the book also rotates when
+# x is at least as good as b and x_i != b_i: by delta towards x_i (away from
+# b_i; x is about to become the best). Its "+-1" is sign(randn) in the book;
+# +1 here, as above: on an axis both directions change the probabilities alike.
+# ---------------------------------------------------------------------------
+DTHETA_BOOK = np.array([0, 0, 1, 1, 1, 1, 0, 0], dtype=float)
+SIGN_BOOK = np.array([
+    #  ab>0 ab<0 a=0 b=0
+    [0, 0, 0, 0],     # x=0 b=0 worse
+    [0, 0, 0, 0],     # x=0 b=0 not worse
+    [+1, -1, 0, +1],  # x=0 b=1 worse      -> towards |1> (towards b)
+    [-1, +1, +1, 0],  # x=0 b=1 not worse  -> towards |0> (towards x)
+    [-1, +1, +1, 0],  # x=1 b=0 worse      -> towards |0> (towards b)
+    [+1, -1, 0, +1],  # x=1 b=0 not worse  -> towards |1> (towards x)
+    [0, 0, 0, 0],     # x=1 b=1 worse
+    [0, 0, 0, 0],     # x=1 b=1 not worse
+], dtype=float)
 
-def rotation_angle(x, b, x_not_worse, alpha, beta, delta=0.01 * np.pi):
-    """Rotation angle of every Q-bit from the lookup table.
+TABLES = {"han-kim-2002": (DTHETA, SIGN), "matlab-book": (DTHETA_BOOK, SIGN_BOOK)}
+
+
+def rotation_angle(x, b, x_not_worse, alpha, beta, delta=0.01 * np.pi, table="han-kim-2002"):
+    """Rotation angle of every Q-bit from the lookup table ``table`` (a key of :data:`TABLES`).
 
     Parameters
     ----------
@@ -59,18 +94,21 @@ def rotation_angle(x, b, x_not_worse, alpha, beta, delta=0.01 * np.pi):
         Q-bit amplitudes.
     delta : float
         The magnitude of the non-zero table entries.
+    table : {"han-kim-2002", "matlab-book"}
+        Which lookup table.
 
     Returns
     -------
     ndarray, shape (pop, L)
         The angle; positive turns ``(alpha, beta)`` counter-clockwise.
     """
+    dtheta, sign = TABLES[table]
     x = np.asarray(x).astype(np.intp)
     b = np.asarray(b).astype(np.intp)
     ok = np.asarray(x_not_worse).astype(np.intp).reshape(-1, 1)
     row = 4 * x + 2 * b + ok
     column = np.where(alpha == 0, 2, np.where(beta == 0, 3, np.where(alpha * beta > 0, 0, 1)))
-    return SIGN[row, column] * DTHETA[row] * delta
+    return sign[row, column] * dtheta[row] * delta
 
 
 def rotate(alpha, beta, angle):
@@ -98,9 +136,9 @@ def h_epsilon(alpha, beta, epsilon):
     return alpha, beta
 
 
-def update(alpha, beta, x, b, x_not_worse, delta=0.01 * np.pi, epsilon=0.0):
+def update(alpha, beta, x, b, x_not_worse, delta=0.01 * np.pi, epsilon=0.0, table="han-kim-2002"):
     """One Q-gate step: the rotation gate of the lookup table, then H_epsilon."""
-    alpha, beta = rotate(alpha, beta, rotation_angle(x, b, x_not_worse, alpha, beta, delta))
+    alpha, beta = rotate(alpha, beta, rotation_angle(x, b, x_not_worse, alpha, beta, delta, table))
     return h_epsilon(alpha, beta, epsilon)
 
 
@@ -111,13 +149,20 @@ def _group_best(f, group, groups):
     return order[first][group]
 
 
-@register_solver("qga", description="quantum genetic algorithm (Han & Kim Q-bit rotation gate, binary encoding)",
+@register_solver("qga", description="quantum genetic algorithm, binary encoding; default: Han & Kim 2000 scheme "
+                                    "(one best-so-far attractor) with the Han & Kim 2002 rotation table, our reading "
+                                    "(the paper gives no table); table='matlab-book' for the MATLAB book's Qgate",
                  limits={"population": (2, None), "bits": (MIN_BITS, MAX_BITS), "delta": (1e-9, np.pi / 2),
                          "epsilon": (0.0, 0.5), "migration": MIGRATION_MODES, "groups": (1, None),
-                         "migration_period": (1, None)})
+                         "migration_period": (1, None), "table": TABLE_NAMES})
 def qga(problem, rng, population=40, bits=20, delta=0.01 * np.pi, epsilon=0.0, migration="none", groups=5,
-        migration_period=100):
-    """Quantum genetic algorithm of Han & Kim (GQA 2000 / QEA 2002), minimising.
+        migration_period=100, table="han-kim-2002"):
+    """Quantum genetic algorithm with Han & Kim's Q-bits and rotation gate, minimising.
+
+    The default is our reading of the paper's unspecified QGA: the scheme of
+    Han & Kim 2000 (one best-so-far attractor, ``migration="none"``) with the
+    rotation table of Han & Kim 2002 (``table="han-kim-2002"``). The paper gives
+    no table, angle, population or bit count.
 
     Parameters
     ----------
@@ -150,6 +195,11 @@ def qga(problem, rng, population=40, bits=20, delta=0.01 * np.pi, epsilon=0.0, m
         ignored otherwise.
     migration_period : int, default 100
         Generations between global migrations.
+    table : {"han-kim-2002", "matlab-book"}, default "han-kim-2002"
+        The rotation lookup table: Han & Kim 2002's (rotate only when x is
+        worse than its attractor, see :data:`SIGN`) or the MATLAB book's
+        ``Qgate`` (also rotate towards x when x is at least as good, see
+        :data:`SIGN_BOOK`).
 
     Notes
     -----
@@ -159,12 +209,14 @@ def qga(problem, rng, population=40, bits=20, delta=0.01 * np.pi, epsilon=0.0, m
     B(t), migrate. The initial observation P(0) is evaluated and stored in B(0)
     before the first rotation.
 
-    Rotation gate, for minimisation: a Q-bit turns only when the observed
-    solution x is strictly worse than its attractor b (``f(x) > f(b)``, the
-    "false" rows of the paper's ``f(x) >= f(b)`` column) and ``x_i != b_i``; it
-    then turns by ``delta`` towards ``b_i`` (x=0, b=1: towards |1>; x=1, b=0:
-    towards |0>), the direction of the angle given by the sign table
-    ``s(alpha, beta)``. All other rows are 0. See :data:`DTHETA` and :data:`SIGN`.
+    Rotation gate, for minimisation, ``table="han-kim-2002"``: a Q-bit turns
+    only when the observed solution x is strictly worse than its attractor b
+    (``f(x) > f(b)``, the "false" rows of the paper's ``f(x) >= f(b)`` column)
+    and ``x_i != b_i``; it then turns by ``delta`` towards ``b_i`` (x=0, b=1:
+    towards |1>; x=1, b=0: towards |0>), the direction of the angle given by the
+    sign table ``s(alpha, beta)``. All other rows are 0. See :data:`DTHETA` and
+    :data:`SIGN`. ``table="matlab-book"`` adds the rows ``f(x) <= f(b)``,
+    ``x_i != b_i``: turn by ``delta`` towards ``x_i``.
 
     References
     ----------
@@ -177,6 +229,10 @@ def qga(problem, rng, population=40, bits=20, delta=0.01 * np.pi, epsilon=0.0, m
     K.-H. Han, J.-H. Kim, "Quantum-inspired evolutionary algorithms with a new
     termination criterion, H_epsilon gate, and two-phase scheme", IEEE Trans.
     Evol. Comput. 8(2):156-169, 2004 (the H_epsilon gate).
+
+    The MATLAB case book's QGA chapter (Shi Feng et al., "MATLAB intelligent
+    algorithms: 30 case studies", Beihang University Press, 2011): ``Qgate``,
+    ``InitPop``, 40 individuals, 20 bits per variable, 0.01 pi.
     """
     if not 0.0 < delta <= np.pi / 2:
         raise SolverError(f"qga: hyperparameter delta = {delta!r} must be in (0, pi/2]")
@@ -208,9 +264,9 @@ def qga(problem, rng, population=40, bits=20, delta=0.01 * np.pi, epsilon=0.0, m
         x = observe()
         f = problem.evaluate(decode(x, lower, upper, bits))
         if shared:
-            alpha, beta = update(alpha, beta, x, best[None, :], f <= best_f, delta, epsilon)
+            alpha, beta = update(alpha, beta, x, best[None, :], f <= best_f, delta, epsilon, table)
         else:
-            alpha, beta = update(alpha, beta, x, attractor, f <= attractor_f, delta, epsilon)
+            alpha, beta = update(alpha, beta, x, attractor, f <= attractor_f, delta, epsilon, table)
             better = f < attractor_f
             attractor[better], attractor_f[better] = x[better], f[better]
         k = int(np.argmin(f))

@@ -1,4 +1,4 @@
-"""The binary solvers qga and ga: encoding, the rotation table, H_epsilon, selection operators, budget rules."""
+"""The binary solvers qga and ga: encoding, the rotation tables, H_epsilon, selection operators, budget rules."""
 
 import numpy as np
 import pytest
@@ -169,33 +169,82 @@ def test_rotation_on_the_axes_uses_the_zero_columns():
     assert a1[0, 0] ** 2 == pytest.approx(np.sin(delta) ** 2)
 
 
+# (x_i, b_i, f(x) <= f(b)) -> movement of |beta|^2 under the MATLAB book's Qgate, minimisation form
+BOOK_MOVES = {(0, 0, False): 0, (0, 0, True): 0, (0, 1, False): +1, (0, 1, True): -1,
+              (1, 0, False): -1, (1, 0, True): +1, (1, 1, False): 0, (1, 1, True): 0}
+
+
+@pytest.mark.parametrize("case", sorted(BOOK_MOVES))
+@pytest.mark.parametrize("quadrant", [(0.6, 0.8), (-0.6, 0.8), (0.6, -0.8), (-0.6, -0.8), (0.8, 0.6)])
+def test_matlab_book_table_direction(case, quadrant):
+    x_i, b_i, not_worse = case
+    expected = BOOK_MOVES[case]
+    alpha, beta = np.array([[quadrant[0]]]), np.array([[quadrant[1]]])
+    a1, b1 = qga_module.update(alpha, beta, [[x_i]], [[b_i]], [not_worse], table="matlab-book")
+    change = (b1 * b1 - beta * beta)[0, 0]
+    if expected == 0:
+        assert a1[0, 0] == alpha[0, 0] and b1[0, 0] == beta[0, 0]
+    else:
+        assert np.sign(change) == expected
+        assert abs(np.arctan2(b1, a1) - np.arctan2(beta, alpha))[0, 0] == pytest.approx(0.01 * np.pi)
+    assert a1[0, 0] ** 2 + b1[0, 0] ** 2 == pytest.approx(1.0)
+
+
+def test_matlab_book_rotates_where_the_2002_table_does_not():
+    # x at least as good as b, x_i != b_i: the 2002 table leaves the Q-bit, the book turns it towards x_i
+    alpha, beta = np.full((1, 2), 0.6), np.full((1, 2), 0.8)
+    x, b, not_worse = [[0, 1]], [[1, 0]], [True]
+    still = qga_module.rotation_angle(x, b, not_worse, alpha, beta, table="han-kim-2002")
+    turned = qga_module.rotation_angle(x, b, not_worse, alpha, beta, table="matlab-book")
+    np.testing.assert_array_equal(still, [[0.0, 0.0]])
+    np.testing.assert_allclose(turned, [[-0.01 * np.pi, +0.01 * np.pi]])  # towards |0>, towards |1>
+    # where x is worse the two tables agree (both towards b)
+    book = qga_module.rotation_angle(x, b, [False], alpha, beta, table="matlab-book")
+    np.testing.assert_array_equal(book, qga_module.rotation_angle(x, b, [False], alpha, beta))
+    np.testing.assert_allclose(book, -turned)
+
+
 def test_table_constants_are_the_papers():
     # Han & Kim 2002 Table I: theta_3 = +delta (x=0,b=1,false), theta_5 = -delta (x=1,b=0,false), rest 0
     np.testing.assert_array_equal(qga_module.DTHETA, [0, 0, 1, 0, 1, 0, 0, 0])
     np.testing.assert_array_equal(qga_module.SIGN[2], [+1, -1, 0, +1])
     np.testing.assert_array_equal(qga_module.SIGN[4], [-1, +1, +1, 0])
     assert not qga_module.SIGN[[0, 1, 3, 5, 6, 7]].any()
+    # the MATLAB book's Qgate: the 2002 rows plus delta towards x in the two "not worse" rows with x != b
+    np.testing.assert_array_equal(qga_module.DTHETA_BOOK, [0, 0, 1, 1, 1, 1, 0, 0])
+    np.testing.assert_array_equal(qga_module.SIGN_BOOK[[2, 4]], qga_module.SIGN[[2, 4]])
+    np.testing.assert_array_equal(qga_module.SIGN_BOOK[3], [-1, +1, +1, 0])
+    np.testing.assert_array_equal(qga_module.SIGN_BOOK[5], [+1, -1, 0, +1])
+    assert not qga_module.SIGN_BOOK[[0, 1, 6, 7]].any()
 
 
-def test_rotation_vectorised_matches_per_bit():
+@pytest.mark.parametrize("table", qga_module.TABLE_NAMES)
+def test_rotation_vectorised_matches_per_bit(table):
     rng = np.random.default_rng(5)
     theta = rng.uniform(0, 2 * np.pi, (6, 9))
     alpha, beta = np.cos(theta), np.sin(theta)
     x, b = rng.random((6, 9)) < 0.5, rng.random(9) < 0.5
     ok = rng.random(6) < 0.5
-    angles = qga_module.rotation_angle(x, b[None, :], ok, alpha, beta)
+    angles = qga_module.rotation_angle(x, b[None, :], ok, alpha, beta, table=table)
     for i in range(6):
         for j in range(9):
             one = qga_module.rotation_angle([[x[i, j]]], [[b[j]]], [ok[i]], alpha[i:i + 1, j:j + 1],
-                                            beta[i:i + 1, j:j + 1])
+                                            beta[i:i + 1, j:j + 1], table=table)
             assert angles[i, j] == one[0, 0]
 
 
 # --- the defaults, bit for bit ----------------------------------------------------
-# Recorded with the code before the option coding existed: rastrigin, dim 5,
-# budget 1200, seed 3. ga with coding="binary" and the old reinsertion must still give these exactly.
+# Recorded with the code before the options table (qga) and coding (ga) existed:
+# rastrigin, dim 5, budget 1200, seed 3. The defaults of qga must still give these
+# exactly; ga with coding="binary" and the old reinsertion too.
 
 OLD_RUNS = {
+    ("qga", ()): (25.099106546368972, [-1.9359149321698492, 1.8843719142645963, 2.233649591111747,
+                                       0.05091313449204904, 0.003237307774837994], 36565.61774335744,
+                  18.808519288527982),
+    ("qga", (("epsilon", 0.02), ("groups", 4), ("migration", "both"), ("migration_period", 3))):
+        (19.2691414351464, [2.1293135541091477, 0.015942398016355774, 1.012398426435877, 0.01992677681615529,
+                            0.255766845480772], 36326.504168123596, 17.73450983494841),
     ("ga", ()): (7.91240245478734, [-0.016967789619244833, -1.0459140833988982, -1.0098398302458103,
                                     -2.0096747681377103, -0.9588339222277851], 18766.3574336366),
     ("ga", (("bits", 7), ("gap", 0.5), ("population", 11))):
@@ -214,6 +263,15 @@ def rastrigin5():
     return sbms_bench.get_problem("rastrigin", dim=5)
 
 
+@pytest.mark.parametrize("key", [k for k in OLD_RUNS if k[0] == "qga"])
+def test_qga_defaults_unchanged_bit_for_bit(rastrigin5, key):
+    fun, x, best_sum, convergence_sum = OLD_RUNS[key]  # convergence: the Q-bits themselves, every generation
+    for extra in ({}, {"table": "han-kim-2002"}):
+        r = minimize(rastrigin5, "qga", budget=1200, seed=3, **dict(key[1]), **extra)
+        assert r.fun == fun and r.x.tolist() == x and float(np.sum(r.history["best"])) == best_sum
+        assert float(r.history["iterations"]["convergence"].sum()) == convergence_sum
+
+
 @pytest.mark.parametrize("key", [k for k in OLD_RUNS if k[0] == "ga"])
 def test_ga_binary_with_old_reinsertion_is_the_old_ga(rastrigin5, key, monkeypatch):
     fun, x, best_sum = OLD_RUNS[key]
@@ -223,6 +281,13 @@ def test_ga_binary_with_old_reinsertion_is_the_old_ga(rastrigin5, key, monkeypat
     monkeypatch.undo()  # the toolbox's reinsertion places the offspring differently: another run
     r = minimize(rastrigin5, "ga", budget=1200, seed=3, coding="binary", **dict(key[1]))
     assert float(np.sum(r.history["best"])) != best_sum
+
+
+def test_qga_options_change_the_run(rastrigin5):
+    runs = {t: minimize(rastrigin5, "qga", budget=1200, seed=3, table=t).history["best"]
+            for t in qga_module.TABLE_NAMES}
+    sums = {float(np.sum(v)) for v in runs.values()}
+    assert len(sums) == 2
 
 
 def test_ga_coding_changes_the_run(rastrigin5):
@@ -431,9 +496,11 @@ def test_runs_on_paper_problem(paper, solver):
 
 def test_defaults():
     assert get_solver("qga").defaults == {"population": 40, "bits": 20, "delta": 0.01 * np.pi, "epsilon": 0.0,
-                                          "migration": "none", "groups": 5, "migration_period": 100}
+                                          "migration": "none", "groups": 5, "migration_period": 100,
+                                          "table": "han-kim-2002"}
     assert get_solver("ga").defaults == {"population": 40, "bits": 20, "pressure": 2.0, "crossover": 0.7,
                                          "mutation": None, "gap": 0.9, "coding": "gray"}
+    assert get_solver("qga").limits["table"] == ("han-kim-2002", "matlab-book")
     assert get_solver("ga").limits["coding"] == ("gray", "binary")
 
 
@@ -444,6 +511,7 @@ def test_defaults():
     ("ga", {"population": 1}), ("ga", {"bits": 60}), ("ga", {"pressure": 2.5}), ("ga", {"pressure": 0.5}),
     ("ga", {"crossover": 1.1}), ("ga", {"mutation": 1.5}), ("ga", {"mutation": -0.1}), ("ga", {"mutation": "x"}),
     ("ga", {"gap": 0.0}), ("ga", {"gap": 1.2}),
+    ("qga", {"table": "han-kim-2000"}), ("qga", {"table": 1}),
     ("ga", {"coding": "grey"}), ("ga", {"coding": True}),
 ])
 def test_bad_hyperparameters(rastrigin, solver, bad):

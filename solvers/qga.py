@@ -27,6 +27,7 @@ from ._binary import MAX_BITS, MIN_BITS, decode
 
 MIGRATION_MODES = ("none", "local", "global", "both")
 TABLE_NAMES = ("han-kim-2002", "matlab-book")
+INIT_MODES = ("uniform-superposition", "random")
 
 # ---------------------------------------------------------------------------
 # The lookup table of the rotation gate (Han & Kim 2002, Table I; the sign
@@ -142,6 +143,23 @@ def update(alpha, beta, x, b, x_not_worse, delta=0.01 * np.pi, epsilon=0.0, tabl
     return h_epsilon(alpha, beta, epsilon)
 
 
+def initial_qbits(rng, shape, init="uniform-superposition"):
+    """The amplitudes ``(alpha, beta)`` of Q(0).
+
+    ``"uniform-superposition"``: every Q-bit ``(1/sqrt 2, 1/sqrt 2)`` (Han & Kim,
+    and the MATLAB book's ``InitPop``). ``"random"``: each Q-bit at an angle
+    ``theta`` uniform in ``[0, 2 pi)`` drawn from ``rng``, ``(cos theta, sin theta)``
+    -- one reading of the paper's "initialize them randomly".
+    """
+    if init == "uniform-superposition":
+        alpha = np.full(shape, 1.0 / np.sqrt(2.0))
+        return alpha, alpha.copy()
+    if init == "random":
+        theta = rng.uniform(0.0, 2.0 * np.pi, shape)
+        return np.cos(theta), np.sin(theta)
+    raise SolverError(f"qga: init = {init!r} is not one of {list(INIT_MODES)}")
+
+
 def _group_best(f, group, groups):
     """Index of the best (lowest f, first on ties) member of each individual's group."""
     order = np.lexsort((f, group))  # by group, then by f
@@ -154,9 +172,9 @@ def _group_best(f, group, groups):
                                     "(the paper gives no table); table='matlab-book' for the MATLAB book's Qgate",
                  limits={"population": (2, None), "bits": (MIN_BITS, MAX_BITS), "delta": (1e-9, np.pi / 2),
                          "epsilon": (0.0, 0.5), "migration": MIGRATION_MODES, "groups": (1, None),
-                         "migration_period": (1, None), "table": TABLE_NAMES})
+                         "migration_period": (1, None), "table": TABLE_NAMES, "init": INIT_MODES})
 def qga(problem, rng, population=40, bits=20, delta=0.01 * np.pi, epsilon=0.0, migration="none", groups=5,
-        migration_period=100, table="han-kim-2002"):
+        migration_period=100, table="han-kim-2002", init="uniform-superposition"):
     """Quantum genetic algorithm with Han & Kim's Q-bits and rotation gate, minimising.
 
     The default is our reading of the paper's unspecified QGA: the scheme of
@@ -200,10 +218,14 @@ def qga(problem, rng, population=40, bits=20, delta=0.01 * np.pi, epsilon=0.0, m
         worse than its attractor, see :data:`SIGN`) or the MATLAB book's
         ``Qgate`` (also rotate towards x when x is at least as good, see
         :data:`SIGN_BOOK`).
+    init : {"uniform-superposition", "random"}, default "uniform-superposition"
+        Q(0): every Q-bit at ``alpha = beta = 1/sqrt(2)``, or each at an angle
+        uniform in ``[0, 2 pi)`` drawn from ``rng`` (the paper's "initialize
+        randomly" read literally).
 
     Notes
     -----
-    Q-bits start at ``alpha = beta = 1/sqrt(2)``. One generation: observe P(t)
+    Q-bits start as ``init`` says. One generation: observe P(t)
     from Q(t-1) (``bit = rng.random() < beta**2``), evaluate, rotate every Q-bit
     with the attractor from B(t-1), store the better of ``b_j`` and ``x_j`` in
     B(t), migrate. The initial observation P(0) is evaluated and stored in B(0)
@@ -245,8 +267,7 @@ def qga(problem, rng, population=40, bits=20, delta=0.01 * np.pi, epsilon=0.0, m
     global_ = migration in ("global", "both")
     group = (np.arange(n) * groups) // n
 
-    alpha = np.full((n, length), 1.0 / np.sqrt(2.0))
-    beta = alpha.copy()
+    alpha, beta = initial_qbits(rng, (n, length), init)
 
     def observe():
         return rng.random((n, length)) < beta * beta
@@ -257,7 +278,9 @@ def qga(problem, rng, population=40, bits=20, delta=0.01 * np.pi, epsilon=0.0, m
     attractor, attractor_f = x.copy(), f.copy()
     k = int(np.argmin(f))
     best, best_f = x[k].copy(), float(f[k])
-    problem.log_iteration(mean=float(np.mean(f)), convergence=0.5)
+    # 0.5 exactly for the uniform start (computed, (1/sqrt 2)**2 rounds to 0.5000000000000001)
+    convergence = 0.5 if init == "uniform-superposition" else float(np.mean(np.maximum(alpha * alpha, beta * beta)))
+    problem.log_iteration(mean=float(np.mean(f)), convergence=convergence)
     t = 0
     while True:
         t += 1

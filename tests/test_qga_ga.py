@@ -233,8 +233,46 @@ def test_rotation_vectorised_matches_per_bit(table):
             assert angles[i, j] == one[0, 0]
 
 
+# --- initial Q-bits ---------------------------------------------------------
+
+def test_random_init_draws_normalised_seeded_amplitudes():
+    a, b = qga_module.initial_qbits(np.random.default_rng(4), (40, 60), "random")
+    a2, b2 = qga_module.initial_qbits(np.random.default_rng(4), (40, 60), "random")
+    a3, _ = qga_module.initial_qbits(np.random.default_rng(5), (40, 60), "random")
+    np.testing.assert_array_equal(a, a2)
+    np.testing.assert_array_equal(b, b2)
+    assert not np.array_equal(a, a3)
+    np.testing.assert_allclose(a * a + b * b, 1.0, rtol=0, atol=1e-15)
+    assert len(np.unique(a)) == a.size  # every Q-bit its own angle
+    for sa, sb in ((1, 1), (1, -1), (-1, 1), (-1, -1)):  # all four quadrants occur
+        assert ((np.sign(a) == sa) & (np.sign(b) == sb)).mean() > 0.2
+    u, v = qga_module.initial_qbits(np.random.default_rng(4), (3, 5))
+    np.testing.assert_array_equal(u, np.full((3, 5), 1 / np.sqrt(2)))
+    np.testing.assert_array_equal(v, u)
+
+
+def test_random_init_in_a_run(rastrigin, monkeypatch):
+    norms = []
+    original = qga_module.update
+
+    def spy(alpha, beta, *args):
+        a, b = original(alpha, beta, *args)
+        norms.append(np.abs(a * a + b * b - 1).max())
+        return a, b
+
+    monkeypatch.setattr(qga_module, "update", spy)
+    r = minimize(rastrigin, "qga", budget=2000, seed=6, init="random")
+    again = minimize(rastrigin, "qga", budget=2000, seed=6, init="random")
+    uniform = minimize(rastrigin, "qga", budget=2000, seed=6)
+    assert max(norms) < 1e-12 and len(norms) > 50  # rotations keep the random amplitudes normalised
+    np.testing.assert_array_equal(r.history["best"], again.history["best"])
+    assert not np.array_equal(r.history["best"], uniform.history["best"])
+    start = r.history["iterations"]["convergence"][0]
+    assert 0.5 < start < 1.0 and uniform.history["iterations"]["convergence"][0] == 0.5
+
+
 # --- the defaults, bit for bit ----------------------------------------------------
-# Recorded with the code before the options table (qga) and coding (ga) existed:
+# Recorded with the code before the options table/init (qga) and coding (ga) existed:
 # rastrigin, dim 5, budget 1200, seed 3. The defaults of qga must still give these
 # exactly; ga with coding="binary" and the old reinsertion too.
 
@@ -266,7 +304,7 @@ def rastrigin5():
 @pytest.mark.parametrize("key", [k for k in OLD_RUNS if k[0] == "qga"])
 def test_qga_defaults_unchanged_bit_for_bit(rastrigin5, key):
     fun, x, best_sum, convergence_sum = OLD_RUNS[key]  # convergence: the Q-bits themselves, every generation
-    for extra in ({}, {"table": "han-kim-2002"}):
+    for extra in ({}, {"table": "han-kim-2002", "init": "uniform-superposition"}):
         r = minimize(rastrigin5, "qga", budget=1200, seed=3, **dict(key[1]), **extra)
         assert r.fun == fun and r.x.tolist() == x and float(np.sum(r.history["best"])) == best_sum
         assert float(r.history["iterations"]["convergence"].sum()) == convergence_sum
@@ -284,10 +322,10 @@ def test_ga_binary_with_old_reinsertion_is_the_old_ga(rastrigin5, key, monkeypat
 
 
 def test_qga_options_change_the_run(rastrigin5):
-    runs = {t: minimize(rastrigin5, "qga", budget=1200, seed=3, table=t).history["best"]
-            for t in qga_module.TABLE_NAMES}
+    runs = {(t, i): minimize(rastrigin5, "qga", budget=1200, seed=3, table=t, init=i).history["best"]
+            for t in qga_module.TABLE_NAMES for i in qga_module.INIT_MODES}
     sums = {float(np.sum(v)) for v in runs.values()}
-    assert len(sums) == 2
+    assert len(sums) == 4
 
 
 def test_ga_coding_changes_the_run(rastrigin5):
@@ -497,10 +535,11 @@ def test_runs_on_paper_problem(paper, solver):
 def test_defaults():
     assert get_solver("qga").defaults == {"population": 40, "bits": 20, "delta": 0.01 * np.pi, "epsilon": 0.0,
                                           "migration": "none", "groups": 5, "migration_period": 100,
-                                          "table": "han-kim-2002"}
+                                          "table": "han-kim-2002", "init": "uniform-superposition"}
     assert get_solver("ga").defaults == {"population": 40, "bits": 20, "pressure": 2.0, "crossover": 0.7,
                                          "mutation": None, "gap": 0.9, "coding": "gray"}
     assert get_solver("qga").limits["table"] == ("han-kim-2002", "matlab-book")
+    assert get_solver("qga").limits["init"] == ("uniform-superposition", "random")
     assert get_solver("ga").limits["coding"] == ("gray", "binary")
 
 
@@ -511,7 +550,7 @@ def test_defaults():
     ("ga", {"population": 1}), ("ga", {"bits": 60}), ("ga", {"pressure": 2.5}), ("ga", {"pressure": 0.5}),
     ("ga", {"crossover": 1.1}), ("ga", {"mutation": 1.5}), ("ga", {"mutation": -0.1}), ("ga", {"mutation": "x"}),
     ("ga", {"gap": 0.0}), ("ga", {"gap": 1.2}),
-    ("qga", {"table": "han-kim-2000"}), ("qga", {"table": 1}),
+    ("qga", {"table": "han-kim-2000"}), ("qga", {"table": 1}), ("qga", {"init": "zero"}),
     ("ga", {"coding": "grey"}), ("ga", {"coding": True}),
 ])
 def test_bad_hyperparameters(rastrigin, solver, bad):

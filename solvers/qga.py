@@ -167,9 +167,9 @@ def _group_best(f, group, groups):
     return order[first][group]
 
 
-@register_solver("qga", description="quantum genetic algorithm, binary encoding; default: Han & Kim 2000 scheme "
-                                    "(one best-so-far attractor) with the Han & Kim 2002 rotation table, our reading "
-                                    "(the paper gives no table); table='matlab-book' for the MATLAB book's Qgate",
+@register_solver("qga", description="quantum genetic algorithm, binary; default: Han & Kim 2000 scheme (one "
+                                    "best-so-far attractor) with the Han & Kim 2002 rotation table -- our reading, "
+                                    "the paper gives no table",
                  limits={"population": (2, None), "bits": (MIN_BITS, MAX_BITS), "delta": (1e-9, np.pi / 2),
                          "epsilon": (0.0, 0.5), "migration": MIGRATION_MODES, "groups": (1, None),
                          "migration_period": (1, None), "table": TABLE_NAMES, "init": INIT_MODES})

@@ -187,14 +187,14 @@ def qga(problem, rng, population=40, bits=20, delta=0.01 * np.pi, epsilon=0.0, m
     problem : Budget
         The bounded, counted problem.
     rng : numpy.random.Generator
-        The only source of randomness (the observations).
+        The only source of randomness (the observations; Q(0) with ``init="random"``).
     population : int, default 40
         Number of Q-bit individuals; each generation evaluates ``population`` points.
     bits : int, default 20
         Q-bits per variable (chromosome length ``L = dim * bits``), standard binary,
         most significant bit first, decoded linearly onto ``[lower, upper]``.
     delta : float, default 0.01*pi
-        Rotation angle of the two non-zero table entries, in (0, pi/2].
+        Rotation angle of the non-zero table entries, in (0, pi/2].
     epsilon : float, default 0.0
         H_epsilon gate: after each rotation the probabilities ``|alpha|^2`` and
         ``|beta|^2`` are kept in ``[epsilon, 1 - epsilon]``; 0 turns it off

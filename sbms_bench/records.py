@@ -16,8 +16,9 @@ without today's problem and solver registries. Fields of schema 2:
   planning problems ``first_success`` (the evaluation that first met the task's
   tolerances, or null) and ``final`` (attitude and EE errors, success, integration
   steps of the best point, and ``plan``: what it asks of the hardware, plans.py);
-* measured times: ``wall_time``, ``eval_time``, ``run_time`` (they differ between
-  two runs of the same suite; nothing else does).
+* measured times: ``wall_time``, ``eval_time``, ``library_time`` (inside the
+  optimisation library's own code), ``run_time`` (they differ between two runs of
+  the same suite; nothing else does).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 SCHEMA = 2
-TIMING = ("wall_time", "eval_time", "run_time")
+TIMING = ("wall_time", "eval_time", "library_time", "run_time")
 # identity of a run without the problem digest: what two sweeps of one suite share
 MATCH = ("problem_label", "solver_name", "solver_hash", "suite_seed", "budget", "repetition")
 

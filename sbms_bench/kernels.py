@@ -245,8 +245,9 @@ def rate_from_trig_function(robot: Robot, traj) -> ca.Function:
     return ca.Function("rate_trig", [cpsi, dpsi, cq, sq], [ca.vertcat(*omega)], {"cse": True})
 
 
-# Trig along the node grid: exact at the first node of every ANCHOR_EVERY-th step,
-# angle addition from the previous node in between (rounding grows by ~1 ulp per
+# Trig along the node grid: exact at the first node of every ANCHOR_EVERY-th step
+# (the vectorised kernel: at the node before it, or s = 0), angle addition from the
+# previous node in between (rounding grows by ~1 ulp per
 # node, so at most ~3 * ANCHOR_EVERY ulp: the final attitude moves by ~1e-15 rad
 # between 8 and 32).
 ANCHOR_EVERY = 32
@@ -310,6 +311,14 @@ class _Parts:
         return codegen.scalar_block(self.phase_fn, [self.coefs, [f"S[base + {node}]"], self.par],
                                     [self.psi, self.dpsi], prefix)
 
+    def start(self, coefs: list[str], psi: list[str]) -> list[str]:
+        """The phases (or angles) at s = 0, where the trig state starts: the
+        phase function with s = 0 folded in by CasADi (the families' psi_0 or
+        phi_0, kernel parameters: a few statements)."""
+        c, par = ca.SX.sym("c", self.phase_fn.nnz_in(0)), ca.SX.sym("par", self.phase_fn.nnz_in(2))
+        fn = ca.Function("start", [c, par], [self.phase_fn(c, 0.0, par)[0]])
+        return codegen.scalar_block(fn, [coefs, self.par], [psi], "z_")
+
     def exact_trig(self, i: int) -> list[str]:
         if not self.sine:  # psi is the joint angle itself; sp, cp stay unused
             return [f"sp{i} = 0.0", f"cp{i} = 0.0", f"ang{i} = psi{i} + {self.off[i]!r}",
@@ -362,23 +371,28 @@ class _Parts:
                                  [f"cn{k}" for k in range(4)], track="mc", length="h2", prefix="t_")
 
     def step(self, q: list[str], w: list[str], out: list[str], track: str | None, length="h",
-             prefix="s_") -> list[str]:
+             prefix="s_", calls: bool = True) -> list[str]:
         """The Magnus step. Its half-angle sine and cosine are small-angle too
         (|theta| / 2 is up to ~0.17 at the default steps): the Taylor series, with
         libm above TAYLOR_LIMIT (``track=None``, scalar kernel) or the argument
-        tracked in the variable named by ``track``."""
+        tracked in the variable named by ``track``. ``calls=False`` (with
+        ``track=None``): the same choice as statements, a select between the
+        series and libm (the same bits; numba inlines no call)."""
         lines = []
         for line in codegen.scalar_block(self.step_fn, [q, w, [length]], [out], prefix):
             call = _TRIG_CALL.match(line)
             if call is None:
                 lines.append(line)
-            elif track:
-                res, fn_name, arg = call.groups()
+                continue
+            res, fn_name, arg = call.groups()
+            if track:
                 lines += [f"{track} = max({track}, abs({arg}))"]
                 lines += _taylor(arg, res if fn_name == "sin" else None, res if fn_name == "cos" else None)
-            else:
-                res, fn_name, arg = call.groups()
+            elif calls:
                 lines.append(f"{res} = _{fn_name}_small({arg})")
+            else:
+                lines += _taylor(arg, "ts" if fn_name == "sin" else None, "ts" if fn_name == "cos" else None)
+                lines.append(f"{res} = math.{fn_name}({arg}) if abs({arg}) > {TAYLOR_LIMIT!r} else ts")
         return lines
 
 
@@ -425,8 +439,9 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
     """Numba kernel (B, PSIF, S, P, q0, out, coarse, closest, largest): as
     :func:`fused_source`, but ``LANES`` individuals advance together, step by
     step, so that LLVM vectorises the work across individuals (SIMD). Per step:
-    exact trig at anchors (a scalar pass, libm, that resets the trig state so
-    the angle addition after it adds exactly zero); per node one vectorised loop
+    exact trig at anchors (a scalar pass, libm, that resets the trig state to
+    the exact values at the last phase reached, so that no second copy of the
+    phase code is needed); per node one vectorised loop
     over the lanes for the phases, trig and base rate; one for the Magnus step;
     one for the error estimate's double-step increment; on odd steps a scalar
     pass that applies it. The vectorised loops have no calls and no branches
@@ -457,10 +472,14 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
     init = p.head([z(c) for c in p.coefs]) + [f"{z(q)} = q0[{k}]" for k, q in enumerate(qs)]
     init += [f"{z(q)} = q0[{k}]" for k, q in enumerate(QC)] + [f"{z(v)} = 0.0" for v in prev + ["mx", "mc"]]
     init += [f"{z('cl')} = 1.0"]
-    anchor = load + p.phase("0", "a_")
+    # the trig state starts at s = 0 (psi_0); anchors reset it to exact libm trig of
+    # the last phase it reached (pp), so the node code appears once: node 0 then adds
+    # the usual increment to exact values
+    init += p.start([z(c) for c in p.coefs], [z(f"pp{i}") for i in range(n)])
+    anchor = []
     for i in range(n):
-        anchor += p.exact_trig(i) + [f"{z(v)} = {v}" for v in (f"sp{i}", f"cp{i}", f"ang{i}", f"sq{i}", f"cq{i}")]
-        anchor.append(f"{z(f'pp{i}')} = psi{i}")
+        anchor += [f"psi{i} = {z(f'pp{i}')}"] + p.exact_trig(i)
+        anchor += [f"{z(v)} = {v}" for v in (f"sp{i}", f"cp{i}", f"ang{i}", f"sq{i}", f"cq{i}")]
     node = load + [f"{v} = {z(v)}" for v in trig + ["mx"]] + p.phase("j", "p_")
     for i in range(n):
         node += p.step_trig(i, "_sincos_taylor", track=True)
@@ -499,7 +518,8 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
     src += [f"            for j in range({m}):"] + loop("                ", node)
     src += loop("            ", step) + loop("            ", estimate)
     src += ["            if st % 2 == 1:"] + loop("                ", product)
-    tail = [f"{v} = {z(v)}" for v in prev + QC] + p.step(QC, prev, [f"cn{k}" for k in range(4)], track=None)
+    tail = [f"{v} = {z(v)}" for v in prev + QC] + p.step(QC, prev, [f"cn{k}" for k in range(4)], track=None,
+                                                                    calls=False)
     tail += [f"{z(qc)} = cn{k}" for k, qc in enumerate(QC)]
     src += ["        if nsteps % 2 == 1:  # the odd last step is shared by both solutions"] + loop("            ", tail)
     src += loop("        ", [f"out[i, {k}] = {z(q)}" for k, q in enumerate(qs)]

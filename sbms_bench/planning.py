@@ -37,7 +37,8 @@ from .quaternion import angle_between, distance, matrix, to_matrix
 
 # Bump when a change to the model, trajectory, kernels or scoring changes objective
 # values: stored runs of the old code then count as stale and are recomputed.
-EVALUATION_VERSION = 2  # 2: instance data are kernel arguments (rounding of q moved by ~1e-13)
+EVALUATION_VERSION = 3  # 2: instance data are kernel arguments (rounding of q moved by ~1e-13); 3: the
+# vectorised kernel anchors its trig at the last phase reached, not a second phase block (~1e-15)
 # grid on which evaluate() finds the peak joint speed and acceleration of limited
 # problems (each peak refined by a parabola through its three samples)
 LIMIT_SAMPLES = 801

@@ -202,3 +202,37 @@ def single_assignment(lines: list[str], tag: str) -> list[str]:
             names.append(current[name])
         out.append(f"{', '.join(names)} = {rhs}")
     return out
+
+
+def uniform_inputs(fns: list[ca.Function]) -> list[dict[int, int]] | None:
+    """Whether the SX functions ``fns`` (one per joint, say) are one computation
+    that differs only in the input nonzeros it reads, each affine in the
+    function's number: then, per input, a map from the nonzero that ``fns[0]``
+    reads to the stride b (function i reads nonzero a + b i), so that the code
+    of ``fns[0]`` (scalar_block) with its inputs indexed by a + b i serves all
+    of them, in a loop; else None."""
+    first = fns[0]
+    if any(f.n_instructions() != first.n_instructions() or f.n_in() != first.n_in() for f in fns):
+        return None
+    strides: list[dict[int, int]] = [{} for _ in range(first.n_in())]
+    for k in range(first.n_instructions()):
+        op, ins = first.instruction_id(k), first.instruction_input(k)
+        res = first.instruction_output(k)
+        for i, f in enumerate(fns[1:], 1):
+            if f.instruction_id(k) != op or f.instruction_output(k) != res:
+                return None
+            other = f.instruction_input(k)
+            if op == ca.OP_CONST and float(f.instruction_constant(k)) != float(first.instruction_constant(k)):
+                return None
+            if op != ca.OP_INPUT and other != ins:
+                return None
+            if op == ca.OP_INPUT:
+                if other[0] != ins[0]:
+                    return None
+                if i == 1:
+                    b = other[1] - ins[1]
+                    if strides[ins[0]].setdefault(ins[1], b) != b:
+                        return None
+                if other[1] != ins[1] + i * strides[ins[0]][ins[1]]:
+                    return None
+    return strides

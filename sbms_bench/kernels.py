@@ -228,6 +228,21 @@ def phase_function(traj) -> ca.Function:
     return ca.Function("phase", [c, s, par], [ca.vertcat(*[o[0] for o in out]), ca.vertcat(*[o[1] for o in out])])
 
 
+def joint_functions(traj) -> tuple[list[ca.Function], list[ca.Function]]:
+    """Per joint i: the phase function's share (c, s, par) -> (psi_i, dpsi_i)
+    and the coefficient function's (x_path, final, par) -> joint i's n_coef
+    coefficients (the inputs as in :func:`phase_function`, :func:`coefficient_function`)."""
+    n, k, npar = len(traj.phi0), traj.n_coef, len(kernel_parameters(traj)) - 1
+    c, s, par = ca.SX.sym("c", k * n), ca.SX.sym("s"), ca.SX.sym("par", npar)
+    phase = [ca.Function("phase_joint", [c, s, par], list(traj.node_exprs(i, [c[k * i + j] for j in range(k)], s,
+                                                                           *_par_args(par))))
+             for i in range(n)]
+    b, psif = ca.SX.sym("b", traj.dim_path), ca.SX.sym("psif", n)
+    out = traj.coefficient_exprs([b[j] for j in range(traj.dim_path)], [psif[i] for i in range(n)], *_par_args(par))
+    coef = [ca.Function("coefficients_joint", [b, psif, par], [ca.vertcat(*out[k * i:k * (i + 1)])]) for i in range(n)]
+    return phase, coef
+
+
 def rate_from_trig_function(robot: Robot, traj) -> ca.Function:
     """SX function (cos psi[n], dpsi/dt[n], cos q[n], sin q[n]) -> omega_B[3],
     with q_i = phi_i + offset_i and dphi_i = a_i cos(psi_i) dpsi_i (sine
@@ -285,6 +300,11 @@ class _Parts:
         self.sine, self.dim_path = traj.inner_sine, traj.dim_path
         self.coef_fn, self.phase_fn = coefficient_function(traj), phase_function(traj)
         self.rate_fn = rate_from_trig_function(robot, traj)
+        # one joint's share of the phase and coefficient code, for the vectorised kernel's
+        # joint loops (codegen.uniform_inputs: None where the joints' code differs)
+        self.joint_phase, self.joint_coef = joint_functions(traj)
+        self.joint_phase_inputs = codegen.uniform_inputs(self.joint_phase)
+        self.joint_coef_inputs = codegen.uniform_inputs(self.joint_coef)
         self.step_fn = step_function(scheme, frame=frame)  # the step length is computed in the kernel
         self.par = [f"par{k}" for k in range(len(kernel_parameters(traj)) - 1)]  # P[1:], read once per call
         self.weights = coarse_weights(scheme)
@@ -319,21 +339,33 @@ class _Parts:
         fn = ca.Function("start", [c, par], [self.phase_fn(c, 0.0, par)[0]])
         return codegen.scalar_block(fn, [coefs, self.par], [psi], "z_")
 
-    def exact_trig(self, i: int) -> list[str]:
+    def _consts(self, i, amp: str | None, off: str | None) -> tuple[str, str]:
+        """Joint i's amplitude and offset as expressions: the given names (a joint
+        loop's), else the constants."""
+        if off is None:
+            amp, off = (repr(self.amp[i]) if self.sine else None), repr(self.off[i])
+        return amp, off
+
+    def exact_trig(self, i, amp: str | None = None, off: str | None = None) -> list[str]:
+        """libm trig of joint i's phase; ``i`` names the variables (psi{i}, ...),
+        ``amp``/``off`` the joint's constants if not joint i's literals."""
+        amp, off = self._consts(i, amp, off)
         if not self.sine:  # psi is the joint angle itself; sp, cp stay unused
-            return [f"sp{i} = 0.0", f"cp{i} = 0.0", f"ang{i} = psi{i} + {self.off[i]!r}",
+            return [f"sp{i} = 0.0", f"cp{i} = 0.0", f"ang{i} = psi{i} + {off}",
                     f"sq{i} = math.sin(ang{i})", f"cq{i} = math.cos(ang{i})"]
         return [f"sp{i} = math.sin(psi{i})", f"cp{i} = math.cos(psi{i})",
-                f"ang{i} = {self.amp[i]!r} * sp{i} + {self.off[i]!r}", f"sq{i} = math.sin(ang{i})",
+                f"ang{i} = {amp} * sp{i} + {off}", f"sq{i} = math.sin(ang{i})",
                 f"cq{i} = math.cos(ang{i})"]
 
-    def step_trig(self, i: int, sincos: str, track: bool) -> list[str]:
+    def step_trig(self, i, sincos: str, track: bool, amp: str | None = None, off: str | None = None) -> list[str]:
         """Angle addition from the previous node; ``track`` keeps the largest
-        increment in ``mx`` (the vectorised kernel has no libm fallback)."""
+        increment in ``mx`` (the vectorised kernel has no libm fallback);
+        ``i``, ``amp``, ``off`` as in :meth:`exact_trig`."""
+        amp, off = self._consts(i, amp, off)
         lines = []
         pairs = [(f"psi{i} - pp{i}", (f"sp{i}", f"cp{i}"), None),
-                 (f"qn - ang{i}", (f"sq{i}", f"cq{i}"), f"{self.amp[i]!r} * sp{i} + {self.off[i]!r}")] if self.sine \
-            else [(f"qn - ang{i}", (f"sq{i}", f"cq{i}"), f"psi{i} + {self.off[i]!r}")]
+                 (f"qn - ang{i}", (f"sq{i}", f"cq{i}"), f"{amp} * sp{i} + {off}")] if self.sine \
+            else [(f"qn - ang{i}", (f"sq{i}", f"cq{i}"), f"psi{i} + {off}")]
         for d, (s, c), new in pairs:
             if new:
                 lines.append(f"qn = {new}")
@@ -441,8 +473,9 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
     step, so that LLVM vectorises the work across individuals (SIMD). Per step:
     exact trig at anchors (a scalar pass, libm, that resets the trig state to
     the exact values at the last phase reached, so that no second copy of the
-    phase code is needed); per node one vectorised loop
-    over the lanes for the phases, trig and base rate; one for the Magnus step;
+    phase code is needed); per node a loop over the joints of vectorised loops
+    over the lanes for each joint's phase and trig, then one over the lanes for
+    the base rate; one for the Magnus step;
     one for the error estimate's double-step increment; on odd steps a scalar
     pass that applies it. The vectorised loops have no calls and no branches
     (Taylor series only; ``error_model='numpy'`` drops numba's zero-division
@@ -454,38 +487,111 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
     SIMD lane or the scalar remainder) changes its result by rounding only
     (~1e-15); the same batch gives the same bits.
 
-    The node code appears once (a loop over the nodes), and every loop body is
-    in single-assignment form (codegen.single_assignment): numba's compile time
-    grows with the code's size times the names assigned more than once."""
+    The node code appears once (a loop over the nodes), a joint's phase and trig
+    code once (a loop over the joints, where the joints' code is one computation
+    on other inputs: codegen.uniform_inputs; else once per joint), and every
+    loop body is in single-assignment form (codegen.single_assignment): numba's
+    compile time grows with the code's size (14 DOF: 5448 lines before the joint
+    loops, 3641 with them) times the names assigned more than once."""
     p = _Parts(robot, traj, scheme, frame)
-    n, m = p.n, p.m
+    n, m, k = p.n, p.m, len(p.coefs) // p.n
     qs = ["qw", "qx", "qy", "qz"]
-    trig = [f"{v}{i}" for i in range(n) for v in _TRIG_STATE]
     rates = [f"w{j}_{k}" for j in range(m) for k in range(3)]
     prev = [f"v{j}_{k}" for j in range(m) for k in range(3)]
-    slot = {v: k for k, v in enumerate(p.coefs + trig + qs + QC + DQC + prev + rates + ["mx", "mc", "cl"])}
+    # per joint a group of slots (its coefficients, trig state, phase rate and largest
+    # series argument: a slot of its own, so that the joint loop's accesses all lie at
+    # constant distances from each other, which LLVM needs to vectorise it), then the rest
+    group = [f"c{j}" for j in range(k)] + list(_TRIG_STATE) + ["dpsi", "mx"]
+    state = [f"c{k * i + int(v[1:])}" if v in group[:k] else f"{v}{i}" for i in range(n) for v in group]
+    slot = {v: r for r, v in enumerate(state + qs + QC + DQC + prev + rates + ["mx", "mc", "cl", "r0", "r1", "r2"])}
 
     def z(v):  # the lane's copy of state variable v; constant offsets keep the accesses affine
         return f"Z[{slot[v] * LANES} + l]"
 
-    load = [f"{c} = {z(c)}" for c in p.coefs]
-    init = p.head([z(c) for c in p.coefs]) + [f"{z(q)} = q0[{k}]" for k, q in enumerate(qs)]
+    def zj(v, jt):  # joint jt's copy of v (a name in ``group``): jt a loop variable or a number
+        if isinstance(jt, int):
+            return z(f"c{k * jt + int(v[1:])}" if v in group[:k] else f"{v}{jt}")
+        return f"Z[{slot[v if v in group[:k] else v + '0'] * LANES} + zb + l]"
+
+    # code once per joint: a loop over the joints where the joints' phase and coefficient
+    # code are the same computation on other inputs (codegen.uniform_inputs), else per joint
+    uniform = p.joint_phase_inputs is not None and p.joint_coef_inputs is not None and all(
+        a + b * (n - 1) < len(p.coefs) and a < k and b == k for a, b in p.joint_phase_inputs[0].items())
+
+    def par_inputs(strides, pre):  # the kernel parameters joint jt's code reads
+        out = {}
+        for a, b in strides.items():
+            if b == 0:
+                out[a] = p.par[a]
+            else:
+                out[a] = f"pj{a}"
+                pre.append(f"pj{a} = P[{1 + a} + {b} * jt]")
+        return out
+
+    def phase_lines(jt, pre):
+        if uniform:
+            strides = p.joint_phase_inputs
+            ins = [{a: zj(f"c{a}", jt) for a in strides[0]}, {0: "sj"}, par_inputs(strides[2], pre)]
+            return codegen.scalar_block(p.joint_phase[0], ins, [["psi"], ["dpsi"]], "p_")
+        ins = [[z(c) for c in p.coefs], ["sj"], p.par]
+        return codegen.scalar_block(p.joint_phase[jt], ins, [[f"psi{jt}"], [f"dpsi{jt}"]], "p_")
+
+    def joints(indent, make):  # make(jt, pre) -> the lanes' lines for joint jt; pre: the joint's scalars
+        out = []
+        for jt in ["jt"] if uniform else range(n):
+            pre = ([f"amp = AMP[{jt}]"] if p.sine else []) + [f"off = OFF[{jt}]"] if uniform else []
+            lines = make(jt, pre)
+            if uniform:
+                # the loop runs over the joint's offset in Z, jt follows: LLVM then sees the
+                # accesses' distances (with zb = G jt it did not always, and gave up vectorising)
+                width = len(group) * LANES
+                out += [f"{indent}for zb in range(0, {n * width}, {width}):", f"{indent}    jt = zb // {width}"]
+                out += [f"{indent}    {x}" for x in pre] + loop(indent + "    ", lines)
+            else:
+                out += [f"{indent}{x}" for x in pre] + loop(indent, lines)
+        return out
+
+    def names(jt):  # the suffix of one joint's variables, and its constants (None: literals)
+        return (jt, (None, None)) if isinstance(jt, int) else ("", ("amp", "off"))
+
+    def head(jt, pre):
+        if uniform:
+            strides = p.joint_coef_inputs
+            ins = [{a: f"B[i, {a} + {b} * jt]" for a, b in strides[0].items()},
+                   {a: f"PSIF[i, {a} + {b} * jt]" for a, b in strides[1].items()}, par_inputs(strides[2], pre)]
+            fn = p.joint_coef[0]
+        else:
+            ins = [[f"B[i, {q}]" for q in range(p.dim_path)], [f"PSIF[i, {q}]" for q in range(n)], p.par]
+            fn = p.joint_coef[jt]
+        return codegen.scalar_block(fn, ins, [[zj(f"c{j}", jt) for j in range(k)]], "h_")
+
+    live = [v for v in _TRIG_STATE if p.sine or v not in ("sp", "cp")]  # without the sine, sp and cp are unused
+
+    def anchor(jt, pre):
+        sfx, (amp, off) = names(jt)
+        lines = [f"psi{sfx} = {zj('pp', jt)}"] + p.exact_trig(sfx, amp, off)
+        return lines + [f"{zj(v, jt)} = {v}{sfx}" for v in ("sp", "cp", "ang", "sq", "cq") if v in live]
+
+    def node(jt, pre):
+        sfx, (amp, off) = names(jt)
+        state = [v for v in _TRIG_STATE if v in live]
+        lines = [f"{v}{sfx} = {zj(v, jt)}" for v in state] + [f"mx = {zj('mx', jt)}"] + phase_lines(jt, pre)
+        lines += p.step_trig(sfx, "_sincos_taylor", track=True, amp=amp, off=off)
+        return lines + [f"{zj(v, jt)} = {v}{sfx}" for v in state + ["dpsi"]] + [f"{zj('mx', jt)} = mx"]
+
+    init = [f"{z(q)} = q0[{k}]" for k, q in enumerate(qs)]
     init += [f"{z(q)} = q0[{k}]" for k, q in enumerate(QC)] + [f"{z(v)} = 0.0" for v in prev + ["mx", "mc"]]
-    init += [f"{z('cl')} = 1.0"]
+    init += [f"{z(f'mx{i}')} = 0.0" for i in range(n)] + [f"{z('cl')} = 1.0"]
     # the trig state starts at s = 0 (psi_0); anchors reset it to exact libm trig of
     # the last phase it reached (pp), so the node code appears once: node 0 then adds
     # the usual increment to exact values
     init += p.start([z(c) for c in p.coefs], [z(f"pp{i}") for i in range(n)])
-    anchor = []
-    for i in range(n):
-        anchor += [f"psi{i} = {z(f'pp{i}')}"] + p.exact_trig(i)
-        anchor += [f"{z(v)} = {v}" for v in (f"sp{i}", f"cp{i}", f"ang{i}", f"sq{i}", f"cq{i}")]
-    node = load + [f"{v} = {z(v)}" for v in trig + ["mx"]] + p.phase("j", "p_")
-    for i in range(n):
-        node += p.step_trig(i, "_sincos_taylor", track=True)
-    node += p.rate(["r0", "r1", "r2"])
-    node += [f"Z[{(slot[rates[0]] + k) * LANES} + {3 * LANES} * j + l] = r{k}" for k in range(3)]
-    node += [f"{z(v)} = {v}" for v in trig + ["mx"]]
+    rate = [f"{v}{i} = {z(f'{v}{i}')}" for i in range(n) for v in ("cp", "dpsi", "cq", "sq") if p.sine or v != "cp"]
+    rate += [f"cp{i} = 0.0" for i in range(n) if not p.sine] + p.rate(["r0", "r1", "r2"])
+    rate += [f"{z(f'r{k}')} = r{k}" for k in range(3)]
+    # into the node's slots in a loop of their own: they move with the node, and LLVM
+    # needs run-time checks against such stores (too many of them for the 14-DOF rate)
+    keep = [f"Z[{(slot[rates[0]] + k) * LANES} + jb + l] = {z(f'r{k}')}" for k in range(3)]
     step = [f"{v} = {z(v)}" for v in rates + ["mx"]]
     step += p.step([z(q) for q in qs], rates, [f"n{k}" for k in range(4)], track="mx")
     step += [f"{z(q)} = n{k}" for k, q in enumerate(qs)] + [f"{z('mx')} = mx"]
@@ -504,18 +610,23 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
         body = codegen.single_assignment(["i = blk + l"] + lines, f"L{next(tags)}_")
         return [f"{indent}for l in range(lanes):"] + [f"{indent}    {x}" for x in body]
 
-    src = ["import math", "import numpy as np", "from numba import njit", _SINCOS, "",
-           '@njit(cache=True, fastmath={"contract"}, error_model="numpy")',
-           "def kernel(B, PSIF, S, P, q0, out, coarse, closest, largest):"]
+    src = ["import math", "import numpy as np", "from numba import njit", _SINCOS, ""]
+    src += [f"AMP = np.array([{', '.join(repr(a) for a in p.amp) if p.sine else ''}])",
+            f"OFF = np.array([{', '.join(repr(o) for o in p.off)}])", ""]
+    src += ['@njit(cache=True, fastmath={"contract"}, error_model="numpy")',
+            "def kernel(B, PSIF, S, P, q0, out, coarse, closest, largest):"]
     src += [f"    {x}" for x in p.preamble()]
     src += [f"    Z = np.empty({len(slot) * LANES})",
             f"    for blk in range(0, B.shape[0], {LANES}):",
             f"        lanes = min({LANES}, B.shape[0] - blk)"]
-    src += loop("        ", init)
+    src += joints("        ", head) + loop("        ", init)
     src += ["        for st in range(nsteps):", f"            base = st * {m}",
             f"            if st % {ANCHOR_EVERY} == 0:"]
-    src += loop("                ", anchor)
-    src += [f"            for j in range({m}):"] + loop("                ", node)
+    src += joints("                ", anchor)
+    # the node loop too runs over the node's offset in Z (the slots of its rates)
+    src += [f"            for jb in range(0, {3 * m * LANES}, {3 * LANES}):",
+            f"                sj = S[base + jb // {3 * LANES}]"]
+    src += joints("                ", node) + loop("                ", rate) + loop("                ", keep)
     src += loop("            ", step) + loop("            ", estimate)
     src += ["            if st % 2 == 1:"] + loop("                ", product)
     tail = [f"{v} = {z(v)}" for v in prev + QC] + p.step(QC, prev, [f"cn{k}" for k in range(4)], track=None,
@@ -524,7 +635,8 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
     src += ["        if nsteps % 2 == 1:  # the odd last step is shared by both solutions"] + loop("            ", tail)
     src += loop("        ", [f"out[i, {k}] = {z(q)}" for k, q in enumerate(qs)]
                 + [f"coarse[i, {k}] = {z(q)}" for k, q in enumerate(QC)] + [f"closest[i] = {z('cl')}"]
-                + [f"largest[i] = max({z('mx')}, {z('mc')} * {TAYLOR_LIMIT / COARSE_LIMIT!r})"])
+                + [f"largest[i] = max({', '.join(z(f'mx{i}') for i in range(n))}, {z('mx')}, "
+                   f"{z('mc')} * {TAYLOR_LIMIT / COARSE_LIMIT!r})"])
     return "\n".join(src) + "\n"
 
 

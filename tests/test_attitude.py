@@ -104,6 +104,33 @@ def test_vectorised_kernel_is_the_scalar_kernel_and_falls_back_on_large_incremen
     np.testing.assert_array_equal(estimate, angle_between(q, both) / attitude.richardson_factor("magnus6"))
 
 
+@pytest.mark.parametrize("family", ["sine-polynomial", "quintic-basis"])
+def test_the_vectorised_kernels_joint_loop_gives_the_bits_of_its_per_joint_code(family, monkeypatch):
+    """The shipped families' joint code is one computation (codegen.uniform_inputs):
+    the vectorised kernel loops over the joints. Written out per joint (the code a
+    family whose joints differ gets), the kernel gives the same bits."""
+    import sbms_bench
+    from sbms_bench import codegen, kernels
+
+    problem = sbms_bench.get_problem(f"sbms:planar-3r/reorient/{family}-d6/i1")
+    task = (problem.robot, problem.traj, problem.scheme, problem.frame)
+    loop = kernels.lane_source(*task)
+    monkeypatch.setattr(codegen, "uniform_inputs", lambda fns: None)
+    per_joint = kernels.lane_source(*task)
+    assert "for zb in range" in loop and "for zb in range" not in per_joint
+    X = np.random.default_rng(4).uniform(problem.lower, problem.upper, (11, problem.dim))
+    b, psif, _ = (np.ascontiguousarray(a) for a in problem.split(X))
+    results = []
+    for source in (loop, per_joint):
+        out, coarse, closest, largest = np.empty((11, 4)), np.empty((11, 4)), np.empty(11), np.empty(11)
+        kernels._load_numba(source)(b, psif, np.ascontiguousarray(problem.nodes),
+                                    np.array(kernels.kernel_parameters(problem.traj)),
+                                    np.asarray(problem.spec.q0, dtype=float), out, coarse, closest, largest)
+        results.append((out, coarse, closest, largest))
+    for a, c in zip(*results):
+        np.testing.assert_array_equal(a, c)
+
+
 def test_a_row_does_not_depend_on_its_batch_beyond_rounding(paper, rng):
     """Where a row lands (a SIMD lane, the scalar remainder, a padded block) changes
     only the rounding; the same batch gives the same bits."""

@@ -403,28 +403,23 @@ class _Parts:
                                  [f"cn{k}" for k in range(4)], track="mc", length="h2", prefix="t_")
 
     def step(self, q: list[str], w: list[str], out: list[str], track: str | None, length="h",
-             prefix="s_", calls: bool = True) -> list[str]:
+             prefix="s_") -> list[str]:
         """The Magnus step. Its half-angle sine and cosine are small-angle too
         (|theta| / 2 is up to ~0.17 at the default steps): the Taylor series, with
         libm above TAYLOR_LIMIT (``track=None``, scalar kernel) or the argument
-        tracked in the variable named by ``track``. ``calls=False`` (with
-        ``track=None``): the same choice as statements, a select between the
-        series and libm (the same bits; numba inlines no call)."""
+        tracked in the variable named by ``track``."""
         lines = []
         for line in codegen.scalar_block(self.step_fn, [q, w, [length]], [out], prefix):
             call = _TRIG_CALL.match(line)
             if call is None:
                 lines.append(line)
-                continue
-            res, fn_name, arg = call.groups()
-            if track:
+            elif track:
+                res, fn_name, arg = call.groups()
                 lines += [f"{track} = max({track}, abs({arg}))"]
                 lines += _taylor(arg, res if fn_name == "sin" else None, res if fn_name == "cos" else None)
-            elif calls:
-                lines.append(f"{res} = _{fn_name}_small({arg})")
             else:
-                lines += _taylor(arg, "ts" if fn_name == "sin" else None, "ts" if fn_name == "cos" else None)
-                lines.append(f"{res} = math.{fn_name}({arg}) if abs({arg}) > {TAYLOR_LIMIT!r} else ts")
+                res, fn_name, arg = call.groups()
+                lines.append(f"{res} = _{fn_name}_small({arg})")
         return lines
 
 
@@ -620,19 +615,23 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
             f"    for blk in range(0, B.shape[0], {LANES}):",
             f"        lanes = min({LANES}, B.shape[0] - blk)"]
     src += joints("        ", head) + loop("        ", init)
-    src += ["        for st in range(nsteps):", f"            base = st * {m}",
-            f"            if st % {ANCHOR_EVERY} == 0:"]
-    src += joints("                ", anchor)
+    # an odd step count's last step is shared by both solutions: a pass after the last step
+    # runs the step's loop once more with the double-step solution in q's slots (the rates
+    # are still the last step's, and so its series arguments: mx is unchanged)
+    swap = [f"t{k} = {z(q)}" for k, q in enumerate(qs)] + [f"{z(q)} = {z(qc)}" for q, qc in zip(qs, QC)]
+    swap += [f"{z(qc)} = t{k}" for k, qc in enumerate(QC)]
+    src += ["        for st in range(nsteps + nsteps % 2):", f"            base = st * {m}",
+            "            if st < nsteps:", f"                if st % {ANCHOR_EVERY} == 0:"]
+    src += joints("                    ", anchor)
     # the node loop too runs over the node's offset in Z (the slots of its rates)
-    src += [f"            for jb in range(0, {3 * m * LANES}, {3 * LANES}):",
-            f"                sj = S[base + jb // {3 * LANES}]"]
-    src += joints("                ", node) + loop("                ", rate) + loop("                ", keep)
-    src += loop("            ", step) + loop("            ", estimate)
-    src += ["            if st % 2 == 1:"] + loop("                ", product)
-    tail = [f"{v} = {z(v)}" for v in prev + QC] + p.step(QC, prev, [f"cn{k}" for k in range(4)], track=None,
-                                                                    calls=False)
-    tail += [f"{z(qc)} = cn{k}" for k, qc in enumerate(QC)]
-    src += ["        if nsteps % 2 == 1:  # the odd last step is shared by both solutions"] + loop("            ", tail)
+    src += [f"                for jb in range(0, {3 * m * LANES}, {3 * LANES}):",
+            f"                    sj = S[base + jb // {3 * LANES}]"]
+    src += joints("                    ", node) + loop("                    ", rate) + loop("                    ", keep)
+    src += ["            else:"] + loop("                ", swap)
+    src += loop("            ", step)
+    src += ["            if st < nsteps:"] + loop("                ", estimate)
+    src += ["                if st % 2 == 1:"] + loop("                    ", product)
+    src += ["            else:"] + loop("                ", swap)
     src += loop("        ", [f"out[i, {k}] = {z(q)}" for k, q in enumerate(qs)]
                 + [f"coarse[i, {k}] = {z(q)}" for k, q in enumerate(QC)] + [f"closest[i] = {z('cl')}"]
                 + [f"largest[i] = max({', '.join(z(f'mx{i}') for i in range(n))}, {z('mx')}, "

@@ -71,14 +71,14 @@ def test_simulate_agrees_with_evaluate(paper, rng):
     np.testing.assert_allclose(frame[["ee_x", "ee_y", "ee_z"]].to_numpy()[-1], full["ee"][0], atol=1e-5)
 
 
-def test_vectorised_kernel_is_the_scalar_kernel_and_falls_back_on_large_increments(paper, rng):
-    """At 160 steps some rows' trig increments pass the Taylor limit: exactly those
+@pytest.mark.parametrize("steps", [160, 161])  # an odd count: its last step is shared by both solutions
+def test_vectorised_kernel_is_the_scalar_kernel_and_falls_back_on_large_increments(paper, rng, steps):
+    """At 160 or 161 steps some rows' trig increments pass the Taylor limit: exactly those
     are redone by the scalar kernel; every other row already agrees with it to
     rounding (both contract multiply-adds into FMAs, not always the same ones; the
     numpy back end differs from either by up to ~4e-13 rad on paper-6dof)."""
     from sbms_bench.kernels import TAYLOR_LIMIT, AttitudeKernel, _load_numba, fused_source, lane_source
 
-    steps = 160
     X = rng.uniform(paper.lower, paper.upper, (13, paper.dim))  # a full block of 8 and a partial one
     b, psif, _ = (np.ascontiguousarray(a) for a in paper.split(paper.check(X)))
     q0 = np.asarray(paper.spec.q0, dtype=float)

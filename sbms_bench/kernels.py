@@ -14,6 +14,7 @@ import importlib.util
 import os
 import re
 import sys
+import threading
 from pathlib import Path
 
 import casadi as ca
@@ -692,18 +693,47 @@ class AttitudeKernel:
 
 
 class RowMap:
-    """An SX function of one row applied to every row of a batch (numba or numpy)."""
+    """An SX function of one row applied to every row of a batch (numba or numpy).
+    ``vm=True`` (with the numba back end): CasADi's virtual machine instead of a
+    numba loop: the same operations in the same order, so the same bits (no FMA
+    contraction in either), nothing to compile (a small function's numba map took
+    1-1.5 s of the 14-DOF robot's first evaluation), a few microseconds more per
+    batch of 64 rows."""
 
-    def __init__(self, fn: ca.Function, backend: str | None = None):
+    def __init__(self, fn: ca.Function, backend: str | None = None, vm: bool = False):
         self.function, self.backend = fn, backend or default_backend()
         self._nnz = fn.nnz_out(0)
+        self._vm = vm and self.backend == "numba"
+        self._maps = threading.local()  # per thread: rows -> (buffer, evaluate) of the function mapped over them
+        if self._vm:
+            return
         if self.backend == "numba":
             self._kernel = _load_numba(codegen.map_source(fn))
         else:
             self._kernel = codegen.numpy_function(fn)
 
+    def _evaluate_vm(self, rows: list[np.ndarray]) -> np.ndarray:
+        count = rows[0].shape[0]
+        out = np.empty((count, self._nnz))
+        if count == 0:
+            return out
+        maps = self._maps.__dict__.setdefault("maps", {})
+        if count not in maps:
+            if len(maps) >= 16:  # a few batch sizes recur; keep the mapped functions of those
+                maps.clear()
+            maps[count] = self.function.map(count).buffer()
+        buffer, evaluate = maps[count]
+        # a C-ordered (rows, nnz) array is the column-major (nnz, rows) matrix the map reads
+        for k, r in enumerate(rows):
+            buffer.set_arg(k, memoryview(r))
+        buffer.set_res(0, memoryview(out))
+        evaluate()
+        return out
+
     def __call__(self, *rows: np.ndarray) -> np.ndarray:
         rows = [np.ascontiguousarray(r, dtype=float) for r in rows]
+        if self._vm:
+            return self._evaluate_vm(rows)
         if self.backend == "numba":
             out = np.empty((rows[0].shape[0], self._nnz))
             self._kernel(*rows, out)

@@ -260,7 +260,8 @@ class PlanningProblem:
 
     @cached_property
     def _ee_relative(self) -> RowMap:
-        return RowMap(ee_relative_function(self.robot), self.backend)
+        # CasADi's VM, not a numba map: the same bits, and nothing to compile at the first evaluation
+        return RowMap(ee_relative_function(self.robot), self.backend, vm=True)
 
     def ee_position(self, q: np.ndarray, phi: np.ndarray) -> np.ndarray:
         """Inertial end-effector positions for base attitudes q (pop, 4), joints phi

@@ -194,6 +194,23 @@ def test_a_first_compile_says_so_and_a_cached_kernel_does_not(tmp_path):
     assert "compiling" not in second.stderr and first.stdout == second.stdout
 
 
+@pytest.mark.parametrize("robot, dof", [("planar-3r", 3), ("dual-arm-spart-2iiwa", 14)])
+def test_the_end_effector_map_on_casadis_vm_gives_the_numba_maps_bits(robot, dof):
+    """Problems map the end-effector function over a batch with CasADi's VM (nothing
+    to compile): the same bits as the numba loop, for any batch size."""
+    import sbms_bench
+    from sbms_bench.kernels import RowMap, ee_relative_function
+
+    fn = ee_relative_function(sbms_bench.get_problem(f"sbms:{robot}/reorient/sine-polynomial-d{2 * dof}/i1").robot)
+    numba_map, vm = RowMap(fn, "numba"), RowMap(fn, "numba", vm=True)
+    rng = np.random.default_rng(2)
+    for rows in (1, 8, 11, 64, 0):
+        phi = rng.uniform(-3.0, 3.0, (rows, fn.nnz_in(0)))
+        np.testing.assert_array_equal(vm(phi), numba_map(phi))
+    phi = rng.uniform(-3.0, 3.0, (9, 2 * fn.nnz_in(0)))[:, ::2]  # not contiguous
+    np.testing.assert_array_equal(vm(phi), numba_map(phi))
+
+
 def test_problems_of_one_robot_and_family_share_one_compiled_kernel(paper):
     """t_f, psi_0 (phi_0) are kernel arguments: paper-6dof-reachable (t_f = 6 s) and a
     problem with another phi_0 use paper-6dof's compiled kernel, and each gets its own

@@ -488,7 +488,7 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
     on other inputs: codegen.uniform_inputs; else once per joint), and every
     loop body is in single-assignment form (codegen.single_assignment): numba's
     compile time grows with the code's size (14 DOF: 5448 lines before the joint
-    loops, 3641 with them) times the names assigned more than once."""
+    loops, 3466 now) times the names assigned more than once."""
     p = _Parts(robot, traj, scheme, frame)
     n, m, k = p.n, p.m, len(p.coefs) // p.n
     qs = ["qw", "qx", "qy", "qz"]

@@ -37,7 +37,8 @@ from .quaternion import angle_between, distance, matrix, to_matrix
 
 # Bump when a change to the model, trajectory, kernels or scoring changes objective
 # values: stored runs of the old code then count as stale and are recomputed.
-EVALUATION_VERSION = 2  # 2: instance data are kernel arguments (rounding of q moved by ~1e-13)
+EVALUATION_VERSION = 3  # 2: instance data are kernel arguments (rounding of q moved by ~1e-13); 3: the
+# vectorised kernel anchors its trig at the last phase reached, not a second phase block (~1e-15)
 # What derivatives cost, in evaluations (Budget.prices, charged to solvers that use
 # them): the work ratio within one implementation, measured on paper-6dof by
 # benchmarks/bench_gradient.py (docs/performance.md, "Value and gradient"). A value
@@ -300,7 +301,8 @@ class PlanningProblem:
 
     @cached_property
     def _ee_relative(self) -> RowMap:
-        return RowMap(ee_relative_function(self.robot), self.backend)
+        # CasADi's VM, not a numba map: the same bits, and nothing to compile at the first evaluation
+        return RowMap(ee_relative_function(self.robot), self.backend, vm=True)
 
     def ee_position(self, q: np.ndarray, phi: np.ndarray) -> np.ndarray:
         """Inertial end-effector positions for base attitudes q (pop, 4), joints phi

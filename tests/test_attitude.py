@@ -71,14 +71,14 @@ def test_simulate_agrees_with_evaluate(paper, rng):
     np.testing.assert_allclose(frame[["ee_x", "ee_y", "ee_z"]].to_numpy()[-1], full["ee"][0], atol=1e-5)
 
 
-def test_vectorised_kernel_is_the_scalar_kernel_and_falls_back_on_large_increments(paper, rng):
-    """At 160 steps some rows' trig increments pass the Taylor limit: exactly those
+@pytest.mark.parametrize("steps", [160, 161])  # an odd count: its last step is shared by both solutions
+def test_vectorised_kernel_is_the_scalar_kernel_and_falls_back_on_large_increments(paper, rng, steps):
+    """At 160 or 161 steps some rows' trig increments pass the Taylor limit: exactly those
     are redone by the scalar kernel; every other row already agrees with it to
     rounding (both contract multiply-adds into FMAs, not always the same ones; the
     numpy back end differs from either by up to ~4e-13 rad on paper-6dof)."""
     from sbms_bench.kernels import TAYLOR_LIMIT, AttitudeKernel, _load_numba, fused_source, lane_source
 
-    steps = 160
     X = rng.uniform(paper.lower, paper.upper, (13, paper.dim))  # a full block of 8 and a partial one
     b, psif, _ = (np.ascontiguousarray(a) for a in paper.split(paper.check(X)))
     q0 = np.asarray(paper.spec.q0, dtype=float)
@@ -102,6 +102,33 @@ def test_vectorised_kernel_is_the_scalar_kernel_and_falls_back_on_large_incremen
     assert np.array_equal(excursion, 2 * np.arccos(np.minimum(np.where(big, scalar_closest, lanes_closest), 1)))
     both = np.where(big[:, None], scalar_coarse, lanes_coarse)
     np.testing.assert_array_equal(estimate, angle_between(q, both) / attitude.richardson_factor("magnus6"))
+
+
+@pytest.mark.parametrize("family", ["sine-polynomial", "quintic-basis"])
+def test_the_vectorised_kernels_joint_loop_gives_the_bits_of_its_per_joint_code(family, monkeypatch):
+    """The shipped families' joint code is one computation (codegen.uniform_inputs):
+    the vectorised kernel loops over the joints. Written out per joint (the code a
+    family whose joints differ gets), the kernel gives the same bits."""
+    import sbms_bench
+    from sbms_bench import codegen, kernels
+
+    problem = sbms_bench.get_problem(f"sbms:planar-3r/reorient/{family}-d6/i1")
+    task = (problem.robot, problem.traj, problem.scheme, problem.frame)
+    loop = kernels.lane_source(*task)
+    monkeypatch.setattr(codegen, "uniform_inputs", lambda fns: None)
+    per_joint = kernels.lane_source(*task)
+    assert "for zb in range" in loop and "for zb in range" not in per_joint
+    X = np.random.default_rng(4).uniform(problem.lower, problem.upper, (11, problem.dim))
+    b, psif, _ = (np.ascontiguousarray(a) for a in problem.split(X))
+    results = []
+    for source in (loop, per_joint):
+        out, coarse, closest, largest = np.empty((11, 4)), np.empty((11, 4)), np.empty(11), np.empty(11)
+        kernels._load_numba(source)(b, psif, np.ascontiguousarray(problem.nodes),
+                                    np.array(kernels.kernel_parameters(problem.traj)),
+                                    np.asarray(problem.spec.q0, dtype=float), out, coarse, closest, largest)
+        results.append((out, coarse, closest, largest))
+    for a, c in zip(*results):
+        np.testing.assert_array_equal(a, c)
 
 
 def test_a_row_does_not_depend_on_its_batch_beyond_rounding(paper, rng):
@@ -165,6 +192,23 @@ def test_a_first_compile_says_so_and_a_cached_kernel_does_not(tmp_path):
     assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
     assert "sbms-bench: compiling evaluation kernel" in first.stderr and "compiled" in first.stderr
     assert "compiling" not in second.stderr and first.stdout == second.stdout
+
+
+@pytest.mark.parametrize("robot, dof", [("planar-3r", 3), ("dual-arm-spart-2iiwa", 14)])
+def test_the_end_effector_map_on_casadis_vm_gives_the_numba_maps_bits(robot, dof):
+    """Problems map the end-effector function over a batch with CasADi's VM (nothing
+    to compile): the same bits as the numba loop, for any batch size."""
+    import sbms_bench
+    from sbms_bench.kernels import RowMap, ee_relative_function
+
+    fn = ee_relative_function(sbms_bench.get_problem(f"sbms:{robot}/reorient/sine-polynomial-d{2 * dof}/i1").robot)
+    numba_map, vm = RowMap(fn, "numba"), RowMap(fn, "numba", vm=True)
+    rng = np.random.default_rng(2)
+    for rows in (1, 8, 11, 64, 0):
+        phi = rng.uniform(-3.0, 3.0, (rows, fn.nnz_in(0)))
+        np.testing.assert_array_equal(vm(phi), numba_map(phi))
+    phi = rng.uniform(-3.0, 3.0, (9, 2 * fn.nnz_in(0)))[:, ::2]  # not contiguous
+    np.testing.assert_array_equal(vm(phi), numba_map(phi))
 
 
 def test_problems_of_one_robot_and_family_share_one_compiled_kernel(paper):

@@ -712,6 +712,13 @@ class RowMap:
         else:
             self._kernel = codegen.numpy_function(fn)
 
+    def __getstate__(self) -> dict:  # the mapped functions are rebuilt on demand, per thread
+        return {k: v for k, v in self.__dict__.items() if k != "_maps"}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._maps = threading.local()
+
     def _evaluate_vm(self, rows: list[np.ndarray]) -> np.ndarray:
         count = rows[0].shape[0]
         out = np.empty((count, self._nnz))

@@ -198,6 +198,8 @@ def test_a_first_compile_says_so_and_a_cached_kernel_does_not(tmp_path):
 def test_the_end_effector_map_on_casadis_vm_gives_the_numba_maps_bits(robot, dof):
     """Problems map the end-effector function over a batch with CasADi's VM (nothing
     to compile): the same bits as the numba loop, for any batch size."""
+    import pickle
+
     import sbms_bench
     from sbms_bench.kernels import RowMap, ee_relative_function
 
@@ -209,6 +211,7 @@ def test_the_end_effector_map_on_casadis_vm_gives_the_numba_maps_bits(robot, dof
         np.testing.assert_array_equal(vm(phi), numba_map(phi))
     phi = rng.uniform(-3.0, 3.0, (9, 2 * fn.nnz_in(0)))[:, ::2]  # not contiguous
     np.testing.assert_array_equal(vm(phi), numba_map(phi))
+    np.testing.assert_array_equal(pickle.loads(pickle.dumps(vm))(phi), numba_map(phi))  # problems pickle
 
 
 def test_problems_of_one_robot_and_family_share_one_compiled_kernel(paper):

@@ -438,3 +438,18 @@ def test_limits_refuse_the_exact_hessian(limited):
     with pytest.raises(SolverError, match="hessian='exact' is not available with constraints"):
         minimize(limited, "ipopt", budget=50, hessian="exact")
     assert _limits(limited) is not None and _limits(sbms_bench.get_problem("sphere", dim=3)) is None
+
+
+def test_planning_problems_are_charged_their_measured_prices(paper, limited):
+    """The compiled adjoint's price for a plain planning problem, CasADi's for one
+    with limits (planning.DERIVATIVE_PRICES); ipopt charges them by default and
+    says so in its history."""
+    from sbms_bench.planning import DERIVATIVE_PRICES
+    from sbms_bench.solvers import Budget
+
+    assert Budget(paper, 10).prices == {"gradient": DERIVATIVE_PRICES["adjoint"],
+                                        "hessian": DERIVATIVE_PRICES["hessian"]}
+    assert Budget(limited, 10).prices["gradient"] == DERIVATIVE_PRICES["casadi"]
+    r = minimize(paper, "ipopt", budget=120, seed=0)
+    last = r.history["iterations"].dropna(subset=["status"]).iloc[-1]
+    assert last["gradient_charge"] == DERIVATIVE_PRICES["adjoint"] and last["clipped"] >= 0

@@ -158,8 +158,12 @@ class Derivatives:
         are ``evaluate_full``'s dict with ``full``, else the objectives."""
         return self._problem.value_and_gradient(X, full=full)
 
-    def gradient(self, X: np.ndarray) -> np.ndarray:
-        """(pop, dim) gradients of what ``evaluate`` returns."""
+    def gradient(self, X: np.ndarray, result: dict | None = None) -> np.ndarray:
+        """(pop, dim) gradients of what ``evaluate`` returns; ``result``: the rows'
+        ``evaluate_full`` dict when known (a problem with ``gradient(X, result)``
+        then skips evaluating them again)."""
+        if result is not None and callable(getattr(self._problem, "gradient", None)):
+            return np.asarray(self._problem.gradient(X, result), dtype=float)
         if self.batched:
             return np.asarray(self._problem.value_and_gradient(X)[1], dtype=float)
         if self._gradient is None:

@@ -220,6 +220,13 @@ class PlanningProblem:
         method = "casadi" if covers(self) else "adjoint"
         return {"gradient": DERIVATIVE_PRICES[method], "hessian": DERIVATIVE_PRICES["hessian"]}
 
+    def gradient(self, X, result: dict | None = None) -> np.ndarray:
+        """G (pop, dim), the exact gradient at the rows of X; ``result``: their
+        ``evaluate_full`` dict when the caller has it already (it says which step
+        count each row was evaluated with), else it is computed."""
+        X = self.check(X)
+        return self._gradient(X, self.evaluate_full(X) if result is None else result)
+
     def value_and_gradient(self, X, full: bool = False):
         """(f (pop,), G (pop, dim)): the objective, bit for bit that of ``evaluate``,
         and its exact gradient (of the discretisation each row was evaluated

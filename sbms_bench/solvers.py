@@ -246,12 +246,18 @@ class Budget:
         self._start = time.perf_counter()
         full = hasattr(problem, "evaluate_full") and hasattr(problem, "success_tolerances")
         built: list = []
+        last: dict = {}  # row bytes -> (index, evaluate_full dict) of the last batch evaluated
+
+        def remember(X, out):
+            last.clear()
+            last.update({row.tobytes(): (i, out) for i, row in enumerate(X)})
 
         # the problem lives only in these closures (no attribute refers to it)
         def objective(X):
             """(objectives, success flags or None) of the rows of X."""
             if full:  # the same objective, plus whether each point meets the task's tolerances
                 out = problem.evaluate_full(X)
+                remember(X, out)  # a gradient asked for next at these points need not evaluate them again
                 return out["objective"], out["success"]
             return problem.evaluate(X), None
 
@@ -272,7 +278,17 @@ class Budget:
                 return (values["objective"], values["success"]) if full else (values, None), G
             return objective(X), d.gradient(X)
 
+        def gradient(X):
+            hits = [last.get(row.tobytes()) for row in X]
+            if full and hits and all(h is not None and h[1] is hits[0][1] for h in hits):
+                index, out = np.array([h[0] for h in hits]), hits[0][1]
+                pop = len(out["objective"])
+                rows = {k: np.asarray(v)[index] for k, v in out.items() if np.ndim(v) and np.shape(v)[0] == pop}
+                return derivatives().gradient(X, rows)
+            return derivatives().gradient(X)
+
         self._objective, self._derivatives, self._value_and_gradient = objective, derivatives, value_and_gradient
+        self._gradient = gradient
 
     def __repr__(self) -> str:
         return f"Budget(dim={self.dim}, budget={self.budget}, nfev={self.nfev})"
@@ -392,10 +408,10 @@ class Budget:
         """Gradients of the objective at the rows of X (pop, dim), each charged
         ``cost`` evaluations (no value is recorded)."""
         X = self._checked(X)
-        d = self._need()
+        self._need()
         self.charge(self._cost(cost) * len(X))
         t0 = time.perf_counter()
-        G = d.gradient(X)
+        G = self._gradient(X)
         self.eval_time += time.perf_counter() - t0
         return np.asarray(G, dtype=float).reshape(len(X), self.dim)
 

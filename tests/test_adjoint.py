@@ -219,3 +219,26 @@ def test_stationary_path_has_a_finite_gradient():
     # to first order a closed joint loop does not turn the base: the gradient at 0 vanishes
     assert np.linalg.norm(G[0]) < 1e-5 * np.linalg.norm(G[1])
     assert rel(central_differences(p, x), G[1]) < 1e-5
+
+
+def test_budget_gradient_reuses_the_evaluation_it_follows(paper):
+    """A gradient asked for at points the Budget has just evaluated starts from that
+    evaluation (no second evaluate_full) and gives the same bits as one without it."""
+    from sbms_bench.solvers import Budget
+
+    X = np.random.default_rng(7).uniform(paper.lower, paper.upper, (3, paper.dim))
+    fresh = Budget(paper, 100).gradient(X[1:2], cost=3)
+    tracked = Budget(paper, 100)
+    tracked.evaluate(X[1:2])
+    calls = []
+    original = paper.evaluate_full
+    paper.evaluate_full = lambda *a, **k: calls.append(1) or original(*a, **k)
+    try:
+        again = tracked.gradient(X[1:2], cost=3)
+    finally:
+        del paper.evaluate_full
+    assert calls == [] and np.array_equal(again, fresh)
+    assert tracked.nfev == 1 + 3
+    tracked.evaluate(X)  # rows of a larger batch: reused too, row by row
+    np.testing.assert_allclose(tracked.gradient(X[[2, 0]], cost=3), paper.value_and_gradient(X[[2, 0]])[1],
+                               rtol=1e-12, atol=1e-12 * np.abs(fresh).max())

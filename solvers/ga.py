@@ -10,7 +10,6 @@ included) by default. Everything is vectorised over the population and the bits.
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import rankdata
 
 from sbms_bench.solvers import SolverError, register_solver
 
@@ -27,8 +26,22 @@ def ranking(objective, pressure=2.0):
     n = len(objective)
     if n == 1:
         return np.ones(1)
-    position = rankdata(-np.asarray(objective, dtype=float), method="average")  # worst = 1, best = n
+    position = average_ranks(-np.asarray(objective, dtype=float))  # worst = 1, best = n
     return 2.0 - pressure + 2.0 * (pressure - 1.0) * (position - 1.0) / (n - 1.0)
+
+
+def average_ranks(values: np.ndarray) -> np.ndarray:
+    """1-based ranks, ties sharing their mean rank: scipy.stats.rankdata(method="average")
+    for NaN-free input, the same values, a fifth of its time (it was half of ga's own)."""
+    order = np.argsort(values, kind="stable")
+    ordered = values[order]
+    first = np.r_[True, ordered[1:] != ordered[:-1]]
+    group = np.cumsum(first) - 1
+    starts = np.flatnonzero(first)
+    counts = np.diff(np.r_[starts, len(values)])
+    ranks = np.empty(len(values))
+    ranks[order] = (starts + (counts + 1) / 2.0)[group]
+    return ranks
 
 
 def sus(rng, fitness, n_select):

@@ -565,3 +565,15 @@ def test_ga_mutation_float_and_population_two(rastrigin):
     assert r.nfev == 300
     r = minimize(rastrigin, "qga", budget=300, seed=0, population=3)  # groups unused without local migration
     assert r.nfev == 300
+
+
+def test_ga_average_ranks_are_scipys():
+    from scipy.stats import rankdata
+
+    from sbms_solvers.ga import average_ranks
+
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        values = rng.integers(0, 6, rng.integers(1, 40)).astype(float)  # many ties
+        values[rng.random(values.size) < 0.1] = np.inf
+        assert np.array_equal(average_ranks(values), rankdata(values, method="average"))

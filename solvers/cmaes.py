@@ -4,9 +4,9 @@ The search runs in ``[0, 1]^dim``, mapped affinely onto the problem's bounds
 (the paper problem's box is ±3e-3, far from pycma's sigma scale). Candidates
 are kept inside ``[0, 1]`` by pycma's ``BoundTransform`` transformation
 (identity inside, quadratic near the bounds, periodic beyond), applied here to the
-whole population at once: pycma applies it one candidate at a time, which cost
-about 0.3 ms per generation, a third of a generation's evaluations on
-``paper-6dof``. The strategy itself runs unbounded, in the genotype, with what
+whole population at once: pycma applies it one candidate at a time, 0.25 ms per
+generation, 14 % of a generation's evaluations on ``paper-6dof`` (docs/solvers.md
+gives the benchmark). The strategy itself runs unbounded, in the genotype, with what
 ``BoundTransform`` would have set (initial mean ``inverse(x0)``, ``maxstd`` a
 third of the range); the candidates are the same as pycma's own bound handling
 gives (tests/test_de_cmaes_pso.py compares them) except where candidates coincide on
@@ -91,7 +91,7 @@ def cmaes(problem, rng, sigma0=0.3, population=None, restarts=0):
 def into_box(G: np.ndarray, box) -> np.ndarray:
     """pycma's ``BoxConstraintsLinQuadTransformation`` (``box``) applied to every
     row of G: the same float operations in the same order, on the whole array
-    (``np.where`` rather than masked assignment: a third of the time)."""
+    (``np.where`` rather than masked assignment: 44 -> 30 us per generation)."""
     y = np.array(G, dtype=float)
     lb, ub, al, au = box._lb, box._ub, box._al, box._au
     idx = (y < lb - 2 * al - (ub - lb) / 2.0) | (y > ub + 2 * au + (ub - lb) / 2.0)

@@ -246,18 +246,14 @@ class Budget:
         self._start = time.perf_counter()
         full = hasattr(problem, "evaluate_full") and hasattr(problem, "success_tolerances")
         built: list = []
-        last: dict = {}  # row bytes -> (index, evaluate_full dict) of the last batch evaluated
-
-        def remember(X, out):
-            last.clear()
-            last.update({row.tobytes(): (i, out) for i, row in enumerate(X)})
+        last: list = []  # [X, evaluate_full dict] of the last batch evaluated (matched only when asked)
 
         # the problem lives only in these closures (no attribute refers to it)
         def objective(X):
             """(objectives, success flags or None) of the rows of X."""
             if full:  # the same objective, plus whether each point meets the task's tolerances
                 out = problem.evaluate_full(X)
-                remember(X, out)  # a gradient asked for next at these points need not evaluate them again
+                last[:] = [X, out]  # a gradient asked for next at these points need not evaluate them again
                 return out["objective"], out["success"]
             return problem.evaluate(X), None
 
@@ -279,12 +275,14 @@ class Budget:
             return objective(X), d.gradient(X)
 
         def gradient(X):
-            hits = [last.get(row.tobytes()) for row in X]
-            if full and hits and all(h is not None and h[1] is hits[0][1] for h in hits):
-                index, out = np.array([h[0] for h in hits]), hits[0][1]
-                pop = len(out["objective"])
-                rows = {k: np.asarray(v)[index] for k, v in out.items() if np.ndim(v) and np.shape(v)[0] == pop}
-                return derivatives().gradient(X, rows)
+            if full and last:
+                seen, out = last
+                # the first row of the last batch equal to each asked-for row (bitwise: -0.0 == 0.0 aside)
+                match = [np.flatnonzero((seen == row).all(axis=1)) for row in X]
+                if all(m.size for m in match):
+                    index, pop = np.array([m[0] for m in match]), len(seen)
+                    rows = {k: np.asarray(v)[index] for k, v in out.items() if np.ndim(v) and np.shape(v)[0] == pop}
+                    return derivatives().gradient(X, rows)
             return derivatives().gradient(X)
 
         self._objective, self._derivatives, self._value_and_gradient = objective, derivatives, value_and_gradient

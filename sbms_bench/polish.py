@@ -51,4 +51,4 @@ def polish(budget: Budget, x0: np.ndarray) -> dict:
 
 
 class _Stop(Exception):
-    pass
+    """Ends the polish early (a non-finite value L-BFGS-B cannot step from)."""

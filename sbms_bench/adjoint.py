@@ -38,8 +38,8 @@ import casadi as ca
 import numpy as np
 
 from . import codegen
-from .kernels import (ANCHOR_EVERY, LANES, TAYLOR_LIMIT, _SINCOS, _TRIG_CALL, _load_numba, _padding, _Parts,
-                      _taylor, kernel_parameters)
+from .kernels import (ANCHOR_EVERY, KERNEL_FLAGS, KERNEL_HEADER, LANES, TAYLOR_LIMIT, _SINCOS, _TRIG_CALL, _block,
+                      _load_numba, _padding, _Parts, _taylor, kernel_parameters)
 from .model import Robot
 
 QS = ["qw", "qx", "qy", "qz"]
@@ -194,7 +194,7 @@ def adjoint_source(robot: Robot, traj, scheme: str, frame: str = "base",
     step_out = [f"{tape('R', k)} = {z(q)}" for k, q in enumerate(QS)]
     step_out += [f"{tape('R', 4 + r)} = {z(v)}" for r, v in enumerate(rates)]
     step = [f"{v} = {z(v)}" for v in rates + ["mx"]]
-    step += _trig_lines(codegen.scalar_block(p.step_fn, [[z(q) for q in QS], rates, ["h"]],
+    step += _trig_lines(_block(p.step_fn, [[z(q) for q in QS], rates, ["h"]],
                                              [[f"n{k}" for k in range(4)]], "s_"), track)
     step += [f"{z(q)} = n{k}" for k, q in enumerate(QS)] + [f"{z('mx')} = mx"]
     seed = [f"qf[i, {k}] = {z(q)}" for k, q in enumerate(QS)] + [f"{z(g)} = G[i, {k}]" for k, g in enumerate(QB)]
@@ -202,7 +202,7 @@ def adjoint_source(robot: Robot, traj, scheme: str, frame: str = "base",
     step_in = [f"{z(t)} = {tape('R', k)}" for k, t in enumerate(taped_q)]
     step_in += [f"{z(v)} = {tape('R', 4 + r)}" for r, v in enumerate(rates)]
     back = ["mx = " + z("mx")]
-    vjp = codegen.scalar_block(step_vjp, [[z(t) for t in taped_q], [z(v) for v in rates], ["h"], [z(g) for g in QB]],
+    vjp = _block(step_vjp, [[z(t) for t in taped_q], [z(v) for v in rates], ["h"], [z(g) for g in QB]],
                                [[f"g{k}" for k in range(4)], wbar], "v_")
     back += _trig_lines(_safe_sqrt(vjp), track)
     back += [f"{z(g)} = g{k}" for k, g in enumerate(QB)] + [f"{z(u)} = {u}" for u in wbar] + [f"{z('mx')} = mx"]
@@ -211,10 +211,10 @@ def adjoint_source(robot: Robot, traj, scheme: str, frame: str = "base",
     node_in = [f"{z(y)} = {tape('N', r)}" for r, y in enumerate(taped_t)] + [f"{z(o)} = {zj(wbar, k)}"
                                                                             for k, o in enumerate(here)]
     inc = [f"dc{k}" for k in range(len(cbar))]
-    adj = load + codegen.scalar_block(node_vjp, [p.coefs, ["S[base + j]"], p.par, [z(y) for y in taped_t],
+    adj = load + _block(node_vjp, [p.coefs, ["S[base + j]"], p.par, [z(y) for y in taped_t],
                                                  [z(o) for o in here]], [inc], "n_")
     adj += [f"{z(e)} = {z(e)} + {x}" for e, x in zip(cbar, inc)]
-    final = codegen.scalar_block(coef_vjp, [[f"B[i, {k}]" for k in range(p.dim_path)],
+    final = _block(coef_vjp, [[f"B[i, {k}]" for k in range(p.dim_path)],
                                             [f"PSIF[i, {k}]" for k in range(n)], p.par, [z(e) for e in cbar]],
                                  [[f"GB[i, {k}]" for k in range(p.dim_path)], [f"GPSIF[i, {k}]" for k in range(n)]],
                                  "c_")
@@ -225,8 +225,8 @@ def adjoint_source(robot: Robot, traj, scheme: str, frame: str = "base",
         body = codegen.single_assignment(["i = blk + l"] + lines, f"L{next(tags)}_")
         return [f"{indent}for l in range(lanes):"] + [f"{indent}    {x}" for x in body]
 
-    src = ["import math", "import numpy as np", "from numba import njit", _SINCOS, "",
-           '@njit(cache=True, fastmath={"contract"}, error_model="numpy")',
+    src = KERNEL_HEADER + [_SINCOS, "",
+           f'@njit({KERNEL_FLAGS}, error_model="numpy")',
            "def kernel(B, PSIF, S, P, q0, G, qf, GB, GPSIF, largest, T, U):"]
     src += [f"    {x}" for x in p.preamble()]
     src += [f"    Z = np.empty({len(slot) * LANES})",

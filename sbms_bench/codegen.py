@@ -111,41 +111,89 @@ _SCALAR_OVERRIDES = {
 }
 
 
-def scalar_block(fn: ca.Function, inputs: list[list[str]], outputs: list[list[str]], prefix: str) -> list[str]:
+def scalar_block(fn: ca.Function, inputs: list[list[str]], outputs: list[list[str]], prefix: str,
+                 fuse: bool = False) -> list[str]:
     """Scalar statements evaluating ``fn`` inline: input k, nonzero j is the
     expression ``inputs[k][j]``; output k, nonzero j is assigned to ``outputs[k][j]``.
     Work variables are named ``{prefix}{instruction}``, so several blocks can
     share a scope and each is assigned once (CasADi reuses its work slots; names
-    assigned more than once cost numba compile time)."""
+    assigned more than once cost numba compile time).
+
+    ``fuse=True``: a product used only by one sum or difference is fused with it
+    into ``fma(x, y, z)`` (:mod:`sbms_bench.fma`, one rounding). The kernels are
+    compiled without contraction, so these FMAs are the only ones: which
+    operations fuse is decided here, from the expression, not by LLVM for the
+    CPU at hand, and the bits are the same on every target and in every SIMD
+    lane."""
+    program = [(fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)) for k in range(fn.n_instructions())]
+    # the instruction whose value each operand reads (CasADi reuses work slots)
+    producer: dict[int, int] = {}
+    reads: list[list[int]] = []
+    for k, (op, ins, res) in enumerate(program):
+        if op not in _BINARY and op not in _UNARY and op not in (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST):
+            raise ValueError(f"CasADi operation {op} has no scalar translation")
+        reads.append([] if op in (ca.OP_INPUT, ca.OP_CONST) else [producer[a] for a in ins[:_arity(op)]])
+        if op != ca.OP_OUTPUT:
+            producer[res[0]] = k
+    fused: dict[int, tuple[int, int]] = {}  # sum -> (the product it absorbs, that product's operand position)
+    if fuse:
+        uses = [0] * len(program)
+        for r in reads:
+            for a in r:
+                uses[a] += 1
+        products = {k for k, (op, _, _) in enumerate(program) if op in (ca.OP_MUL, ca.OP_SQ) and uses[k] == 1}
+        for k, (op, _, _) in enumerate(program):
+            if op in (ca.OP_ADD, ca.OP_SUB):
+                for pos, a in enumerate(reads[k]):
+                    if a in products:
+                        fused[k] = (a, pos)
+                        products.discard(a)
+                        break
+    absorbed = {a for a, _ in fused.values()}
+    names: dict[int, str] = {}
     lines = []
-    slot: dict[int, str] = {}  # work slot -> the name holding its current value
-
-    def arg(a: int) -> str:
-        return slot[a]
-
-    for k in range(fn.n_instructions()):
-        op, ins, res = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
+    for k, (op, ins, res) in enumerate(program):
         w = f"{prefix}{k}"
+        args = [names[a] for a in reads[k]]
         if op == ca.OP_OUTPUT:
-            lines.append(f"{outputs[res[0]][res[1]]} = {arg(ins[0])}")
+            lines.append(f"{outputs[res[0]][res[1]]} = {args[0]}")
             continue
-        if op == ca.OP_INPUT:
+        names[k] = w
+        if k in absorbed:
+            continue
+        if k in fused:
+            a, pos = fused[k]
+            x, y = (names[p] for p in reads[a] * (2 if program[a][0] == ca.OP_SQ else 1))
+            other = args[1 - pos]
+            if op == ca.OP_ADD:  # x y + other
+                lines.append(f"{w} = fma({x}, {y}, {other})")
+            elif pos == 0:  # x y - other
+                lines.append(f"{w} = fma({x}, {y}, -{other})")
+            else:  # other - x y
+                lines.append(f"{w} = fma(-{x}, {y}, {other})")
+        elif op == ca.OP_INPUT:
             lines.append(f"{w} = {inputs[ins[0]][ins[1]]}")
         elif op == ca.OP_CONST:
             lines.append(f"{w} = {float(fn.instruction_constant(k))!r}")
         elif op in _SCALAR_OVERRIDES:
-            lines.append(f"{w} = " + _SCALAR_OVERRIDES[op].format(*[arg(a) for a in ins]))
+            lines.append(f"{w} = " + _SCALAR_OVERRIDES[op].format(*args))
         elif op in _BINARY:
-            lines.append(f"{w} = " + _BINARY[op].format(arg(ins[0]), arg(ins[1])))
+            lines.append(f"{w} = " + _BINARY[op].format(*args))
         elif op in _UNARY:
-            lines.append(f"{w} = " + _UNARY[op].format(arg(ins[0])))
+            lines.append(f"{w} = " + _UNARY[op].format(*args))
         else:
             raise ValueError(f"CasADi operation {op} has no scalar translation")
-        slot[res[0]] = w
     # every output nonzero must be assigned even if CasADi found it structurally zero
     assigned = {line.split(" = ")[0] for line in lines}
     lines += [f"{name} = 0.0" for row in outputs for name in row if name not in assigned]
     return [_to_math(line) for line in lines]
+
+
+def _arity(op: int) -> int:
+    """Operands an instruction reads from work slots."""
+    if op in _BINARY or op in (ca.OP_AND, ca.OP_OR, ca.OP_IF_ELSE_ZERO):
+        return 2
+    return 1
 
 
 def _to_math(src: str) -> str:

@@ -9,6 +9,7 @@ vectorised numpy code (``SBMS_BENCH_BACKEND=numpy``, or when numba is missing).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import os
@@ -25,6 +26,11 @@ from .model import Robot, base_angular_velocity
 from .quaternion import angle_between
 
 _LOADED: dict[str, object] = {}
+# The kernels' statements: products fused into FMAs by the expression (codegen.scalar_block),
+# compiled without contraction (KERNEL_FLAGS), so that no CPU fuses other operations.
+_block = functools.partial(codegen.scalar_block, fuse=True)
+KERNEL_HEADER = ["import math", "import numpy as np", "from numba import njit", "from sbms_bench.fma import fma"]
+KERNEL_FLAGS = "cache=True, fastmath=False"
 
 
 def rate_function(robot: Robot, traj) -> ca.Function:
@@ -73,10 +79,42 @@ class _FirstCall:
         return out
 
 
+# What the same bits on every machine rest on (docs/conventions.md): IEEE arithmetic without
+# contraction, the FMAs the code asks for, and the C library's libm, whose x86-64 versions
+# choose their FMA code path on CPUs with FMA and AVX2 (x86-64-v3).
+REQUIRED_CPU_FEATURES = ("AVX2", "FMA3")
+_CHECKED: list[bool] = []
+
+
+def check_numerics() -> list[str]:
+    """Why this process may not give the reference bits (empty when it will),
+    said once on stderr: a CPU below x86-64-v3, or numba vectorising libm calls
+    with Intel's SVML (which the kernels never ask for: the package turns it off
+    before numba is imported; a process that imported numba first may have it on)."""
+    os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")  # read once, when numba is first imported
+    import numba
+
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__
+    except ImportError:  # numpy < 2
+        from numpy.core._multiarray_umath import __cpu_features__
+
+    problems = [f"the CPU lacks {f}" for f in REQUIRED_CPU_FEATURES if not __cpu_features__.get(f, False)]
+    if numba.config.USING_SVML:
+        problems.append("numba uses Intel SVML (set NUMBA_DISABLE_INTEL_SVML=1 before numba is imported)")
+    if problems and not _CHECKED:
+        print(f"sbms-bench: warning: results may differ from the reference machines in the last bits: "
+              f"{'; '.join(problems)} (docs/conventions.md, 'Machine independence')", file=sys.stderr, flush=True)
+    _CHECKED.append(True)
+    return problems
+
+
 def _load_numba(source: str):
     key = hashlib.sha256(source.encode()).hexdigest()[:20]
     if key in _LOADED:
         return _LOADED[key]
+    if not _CHECKED:
+        check_numerics()
     name = f"sbms_kernel_{key}"
     cached = False
     try:
@@ -131,15 +169,24 @@ class RateKernel:
 # below 3e-17), libm beyond: libm trig was ~60 % of the kernel.
 TAYLOR_LIMIT = 0.3
 COARSE_LIMIT = 1.0  # for the error estimate's double step: series error ~1e-10
+# the series' coefficients in x2 = x * x: sin x = x (1 - x2/6 + ...), cos x = 1 - x2/2 + ...
+_SIN_SERIES = ("1.0", "-1.0 / 6.0", "1.0 / 120.0", "-1.0 / 5040.0", "1.0 / 362880.0", "-1.0 / 39916800.0")
+_COS_SERIES = ("1.0", "-0.5", "1.0 / 24.0", "-1.0 / 720.0", "1.0 / 40320.0", "-1.0 / 3628800.0", "1.0 / 479001600.0")
+
+
+def _horner(x: str, coefficients: tuple[str, ...]) -> str:
+    """sum_k coefficients[k] x^k by Horner's rule, each step one FMA."""
+    expr = f"({coefficients[-1]})"
+    for c in reversed(coefficients[:-1]):
+        expr = f"fma({x}, {expr}, {c})"
+    return expr
+
+
 _SINCOS = f"""
 @njit(inline="always")
 def _sincos_taylor(x):
     x2 = x * x
-    s = x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362880.0
-        + x2 * (-1.0 / 39916800.0))))))
-    c = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0 + x2 * (-1.0 / 3628800.0
-        + x2 / 479001600.0)))))
-    return s, c
+    return x * {_horner("x2", _SIN_SERIES)}, {_horner("x2", _COS_SERIES)}
 
 
 @njit(inline="always")
@@ -167,11 +214,9 @@ def _taylor(x: str, sin: str | None, cos: str | None) -> list[str]:
     over the whole kernel: a quarter of the 14-DOF kernel's compile time)."""
     lines = [f"x2 = {x} * {x}"]
     if sin:
-        lines.append(f"{sin} = {x} * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 * "
-                     "(1.0 / 362880.0 + x2 * (-1.0 / 39916800.0))))))")
+        lines.append(f"{sin} = {x} * {_horner('x2', _SIN_SERIES)}")
     if cos:
-        lines.append(f"{cos} = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0 + "
-                     "x2 * (-1.0 / 3628800.0 + x2 / 479001600.0)))))")
+        lines.append(f"{cos} = {_horner('x2', _COS_SERIES)}")
     return lines
 
 
@@ -324,12 +369,12 @@ class _Parts:
 
     def head(self, coefs: list[str]) -> list[str]:
         n = self.n
-        return codegen.scalar_block(self.coef_fn, [[f"B[i, {k}]" for k in range(self.dim_path)],
+        return _block(self.coef_fn, [[f"B[i, {k}]" for k in range(self.dim_path)],
                                                    [f"PSIF[i, {k}]" for k in range(n)], self.par], [coefs], "h_")
 
     def phase(self, node: str, prefix: str) -> list[str]:
         """Phases (or angles) and their rates at node ``node`` of the step."""
-        return codegen.scalar_block(self.phase_fn, [self.coefs, [f"S[base + {node}]"], self.par],
+        return _block(self.phase_fn, [self.coefs, [f"S[base + {node}]"], self.par],
                                     [self.psi, self.dpsi], prefix)
 
     def start(self, coefs: list[str], psi: list[str]) -> list[str]:
@@ -338,7 +383,7 @@ class _Parts:
         phi_0, kernel parameters: a few statements)."""
         c, par = ca.SX.sym("c", self.phase_fn.nnz_in(0)), ca.SX.sym("par", self.phase_fn.nnz_in(2))
         fn = ca.Function("start", [c, par], [self.phase_fn(c, 0.0, par)[0]])
-        return codegen.scalar_block(fn, [coefs, self.par], [psi], "z_")
+        return _block(fn, [coefs, self.par], [psi], "z_")
 
     def _consts(self, i, amp: str | None, off: str | None) -> tuple[str, str]:
         """Joint i's amplitude and offset as expressions: the given names (a joint
@@ -379,7 +424,7 @@ class _Parts:
 
     def rate(self, outputs: list[str]) -> list[str]:
         n = self.n
-        return codegen.scalar_block(self.rate_fn, [[f"cp{i}" for i in range(n)], self.dpsi,
+        return _block(self.rate_fn, [[f"cp{i}" for i in range(n)], self.dpsi,
                                                    [f"cq{i}" for i in range(n)], [f"sq{i}" for i in range(n)]],
                                     [outputs], "r_")
 
@@ -410,7 +455,7 @@ class _Parts:
         libm above TAYLOR_LIMIT (``track=None``, scalar kernel) or the argument
         tracked in the variable named by ``track``."""
         lines = []
-        for line in codegen.scalar_block(self.step_fn, [q, w, [length]], [out], prefix):
+        for line in _block(self.step_fn, [q, w, [length]], [out], prefix):
             call = _TRIG_CALL.match(line)
             if call is None:
                 lines.append(line)
@@ -446,8 +491,7 @@ def fused_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
     body += [f"{qs[k]} = n{k}" for k in range(4)] + [_CLOSEST.format(q="n", lhs="cl", prev="cl")]
     body += ["if st % 2 == 1:"] + [f"    {x}" for x in p.coarse(V, W) + _product(QC, [f"cn{k}" for k in range(4)], frame)]
     body += [f"for r in range({3 * m}):", "    V[r] = W[r]"]
-    lines = ["import math", "import numpy as np", "from numba import njit", _SINCOS, "",
-             "@njit(cache=True, fastmath={\"contract\"})", "def kernel(B, PSIF, S, P, q0, out, coarse, closest):"]
+    lines = KERNEL_HEADER + [_SINCOS, "", f"@njit({KERNEL_FLAGS})", "def kernel(B, PSIF, S, P, q0, out, coarse, closest):"]
     lines += [f"    {x}" for x in p.preamble()]
     lines += [f"    W = np.zeros({3 * m})", f"    V = np.zeros({3 * m})", "    for i in range(B.shape[0]):"]
     lines += [f"        {line}" for line in head]
@@ -477,11 +521,11 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
     (Taylor series only; ``error_model='numpy'`` drops numba's zero-division
     branches, which would stop the vectoriser). ``largest[i]`` is the largest
     argument row i gave a series, scaled to TAYLOR_LIMIT: where it exceeds that,
-    the row must be recomputed by the scalar kernel. Both kernels let LLVM
-    contract multiply-adds into FMAs (``fastmath={'contract'}``: one rounding
-    instead of two, nothing reassociated; 24 % faster), so where a row lands (a
-    SIMD lane or the scalar remainder) changes its result by rounding only
-    (~1e-15); the same batch gives the same bits.
+    the row must be recomputed by the scalar kernel. Both kernels fuse
+    multiply-adds into FMAs where the expression says so (codegen.scalar_block
+    with ``fuse=True``; the series by Horner's rule in FMAs) and let LLVM
+    contract nothing else, so a row gets the same bits in a SIMD lane, in the
+    scalar remainder and on any CPU (docs/conventions.md).
 
     The node code appears once (a loop over the nodes), a joint's phase and trig
     code once (a loop over the joints, where the joints' code is one computation
@@ -528,9 +572,9 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
         if uniform:
             strides = p.joint_phase_inputs
             ins = [{a: zj(f"c{a}", jt) for a in strides[0]}, {0: "sj"}, par_inputs(strides[2], pre)]
-            return codegen.scalar_block(p.joint_phase[0], ins, [["psi"], ["dpsi"]], "p_")
+            return _block(p.joint_phase[0], ins, [["psi"], ["dpsi"]], "p_")
         ins = [[z(c) for c in p.coefs], ["sj"], p.par]
-        return codegen.scalar_block(p.joint_phase[jt], ins, [[f"psi{jt}"], [f"dpsi{jt}"]], "p_")
+        return _block(p.joint_phase[jt], ins, [[f"psi{jt}"], [f"dpsi{jt}"]], "p_")
 
     def joints(indent, make):  # make(jt, pre) -> the lanes' lines for joint jt; pre: the joint's scalars
         out = []
@@ -559,7 +603,7 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
         else:
             ins = [[f"B[i, {q}]" for q in range(p.dim_path)], [f"PSIF[i, {q}]" for q in range(n)], p.par]
             fn = p.joint_coef[jt]
-        return codegen.scalar_block(fn, ins, [[zj(f"c{j}", jt) for j in range(k)]], "h_")
+        return _block(fn, ins, [[zj(f"c{j}", jt) for j in range(k)]], "h_")
 
     live = [v for v in _TRIG_STATE if p.sine or v not in ("sp", "cp")]  # without the sine, sp and cp are unused
 
@@ -596,7 +640,6 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
     estimate = [f"{v} = {z(v)}" for v in prev + rates + ["mc"]] + p.coarse(prev, rates)
     estimate += [f"{z(d)} = cn{k}" for k, d in enumerate(DQC)] + [f"{z(v)} = {w}" for v, w in zip(prev, rates)]
     estimate += [f"{z('mc')} = mc"]
-    # here, not in the step's loop: there it changed how LLVM contracts the step (bits of q)
     estimate += [f"{x} = {z(q)}" for x, q in zip(("e0", "e1", "e2", "e3"), qs)]
     estimate += [_CLOSEST.format(q="e", lhs=z("cl"), prev=z("cl"))]
     product = _product([z(v) for v in QC], [z(v) for v in DQC], frame)
@@ -606,10 +649,10 @@ def lane_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
         body = codegen.single_assignment(["i = blk + l"] + lines, f"L{next(tags)}_")
         return [f"{indent}for l in range(lanes):"] + [f"{indent}    {x}" for x in body]
 
-    src = ["import math", "import numpy as np", "from numba import njit", _SINCOS, ""]
+    src = KERNEL_HEADER + [_SINCOS, ""]
     src += [f"AMP = np.array([{', '.join(repr(a) for a in p.amp) if p.sine else ''}])",
             f"OFF = np.array([{', '.join(repr(o) for o in p.off)}])", ""]
-    src += ['@njit(cache=True, fastmath={"contract"}, error_model="numpy")',
+    src += [f'@njit({KERNEL_FLAGS}, error_model="numpy")',
             "def kernel(B, PSIF, S, P, q0, out, coarse, closest, largest):"]
     src += [f"    {x}" for x in p.preamble()]
     src += [f"    Z = np.empty({len(slot) * LANES})",

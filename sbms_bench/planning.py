@@ -37,8 +37,10 @@ from .quaternion import angle_between, distance, matrix, to_matrix
 
 # Bump when a change to the model, trajectory, kernels or scoring changes objective
 # values: stored runs of the old code then count as stale and are recomputed.
-EVALUATION_VERSION = 3  # 2: instance data are kernel arguments (rounding of q moved by ~1e-13); 3: the
+EVALUATION_VERSION = 4  # 2: instance data are kernel arguments (rounding of q moved by ~1e-13); 3: the
 # vectorised kernel anchors its trig at the last phase reached, not a second phase block (~1e-15)
+# 4: machine-independent bits: the kernels' FMAs written out, no contraction; problem definitions and
+# scoring without BLAS or CPU-dispatched ufuncs (~1e-15)
 # What derivatives cost, in evaluations (Budget.prices, charged to solvers that use
 # them): the work ratio within one implementation, measured on paper-6dof by
 # benchmarks/bench_gradient.py (docs/performance.md, "Value and gradient"). A value

@@ -21,7 +21,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from . import codegen
+from . import codegen, fpmath
 from .model import Robot, base_angular_velocity
 from .quaternion import angle_between
 
@@ -293,11 +293,18 @@ def rate_from_trig_function(robot: Robot, traj) -> ca.Function:
     """SX function (cos psi[n], dpsi/dt[n], cos q[n], sin q[n]) -> omega_B[3],
     with q_i = phi_i + offset_i and dphi_i = a_i cos(psi_i) dpsi_i (sine
     polynomial) or dphi_i = dpsi_i (a family giving the joint angle itself; cos
-    psi is then unused)."""
+    psi is then unused). Traced once per robot and amplitudes: every instance
+    of a robot and family shares it."""
+    amplitude = tuple(float(a) for a in traj.amplitude) if traj.inner_sine else None
+    return _rate_from_trig(robot, amplitude)
+
+
+@functools.lru_cache(maxsize=32)
+def _rate_from_trig(robot: Robot, amplitude: tuple[float, ...] | None) -> ca.Function:
     n = robot.n
     cpsi, dpsi, cq, sq = (ca.SX.sym(name, n) for name in ("cpsi", "dpsi", "cq", "sq"))
-    if traj.inner_sine:
-        dphi = [float(traj.amplitude[i]) * cpsi[i] * dpsi[i] for i in range(n)]
+    if amplitude is not None:
+        dphi = [amplitude[i] * cpsi[i] * dpsi[i] for i in range(n)]
     else:
         dphi = [dpsi[i] for i in range(n)]
     omega = base_angular_velocity(robot, None, dphi, ca, joint_trig=[(cq[i], sq[i]) for i in range(n)])
@@ -698,7 +705,8 @@ class AttitudeKernel:
     for its Taylor series (coarse steps, or the corners of the box) are redone by
     the scalar kernel, compiled on first need."""
 
-    def __init__(self, robot: Robot, traj, scheme: str, steps: int, frame: str = "base"):
+    def __init__(self, robot: Robot, traj, scheme: str, steps: int, frame: str = "base",
+                 like: "AttitudeKernel | None" = None):
         from .attitude import nodes, richardson_factor
 
         self.nodes = np.ascontiguousarray(nodes(scheme, steps))
@@ -706,8 +714,10 @@ class AttitudeKernel:
         self._task = (robot, traj, scheme, frame)
         self.parameters = np.array(kernel_parameters(traj))  # instance data: the compiled code is shared
         self._factor = richardson_factor(scheme)
-        self._kernel = _load_numba(lane_source(*self._task))
-        self._scalar = None
+        # ``like``: the same task at another step count, whose kernels serve this one too
+        # (generating a kernel's source traces the model: ~0.1-0.3 s)
+        self._compiled = like._compiled if like is not None else {"lane": _load_numba(lane_source(*self._task))}
+        self._kernel = self._compiled["lane"]
         self.fallback_rows = 0  # rows redone by the scalar kernel so far
 
     def __call__(self, b: np.ndarray, psif: np.ndarray, q0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -725,14 +735,14 @@ class AttitudeKernel:
         b, psif, out, coarse, closest, largest = (a[:pop] for a in (b, psif, out, coarse, closest, largest))
         redo = np.flatnonzero(~(largest <= TAYLOR_LIMIT))  # NaN too
         if redo.size:
-            if self._scalar is None:
-                self._scalar = _load_numba(fused_source(*self._task))
+            if "scalar" not in self._compiled:
+                self._compiled["scalar"] = _load_numba(fused_source(*self._task))
             part, part_coarse, part_closest = np.empty((redo.size, 4)), np.empty((redo.size, 4)), np.empty(redo.size)
-            self._scalar(np.ascontiguousarray(b[redo]), np.ascontiguousarray(psif[redo]), self.nodes, self.parameters,
+            self._compiled["scalar"](np.ascontiguousarray(b[redo]), np.ascontiguousarray(psif[redo]), self.nodes, self.parameters,
                          q0, part, part_coarse, part_closest)
             out[redo], coarse[redo], closest[redo] = part, part_coarse, part_closest
             self.fallback_rows += redo.size
-        return out, angle_between(out, coarse) / self._factor, 2.0 * np.arccos(np.minimum(closest, 1.0))
+        return out, angle_between(out, coarse) / self._factor, 2.0 * fpmath.arccos(np.minimum(closest, 1.0))
 
 
 class RowMap:

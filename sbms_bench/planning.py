@@ -117,7 +117,8 @@ class PlanningProblem:
     def _attitude_kernels(self, steps: int) -> AttitudeKernel:
         cache = self.__dict__.setdefault("_kernels_by_steps", {})
         if steps not in cache:
-            cache[steps] = AttitudeKernel(self.robot, self.traj, self.scheme, steps, self.frame)
+            cache[steps] = AttitudeKernel(self.robot, self.traj, self.scheme, steps, self.frame,
+                                          like=next(iter(cache.values()), None))
         return cache[steps]
 
     def _integrate(self, b: np.ndarray, psif: np.ndarray, steps: int):

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sbms_bench import fpmath
 from sbms_bench.solvers import SolverError, register_solver
 
 from ._binary import MAX_BITS, MIN_BITS, decode
@@ -114,8 +115,20 @@ def rotation_angle(x, b, x_not_worse, alpha, beta, delta=0.01 * np.pi, table="ha
 
 def rotate(alpha, beta, angle):
     """Apply the rotation gate ``U(angle) = [[cos, -sin], [sin, cos]]`` to every Q-bit."""
-    c, s = np.cos(angle), np.sin(angle)
+    c, s = _cos_sin(angle)
     return c * alpha - s * beta, s * alpha + c * beta
+
+
+def _cos_sin(angle):
+    """cos and sin of every angle from libm (:mod:`sbms_bench.fpmath`: the same bits
+    on every CPU, numpy's are SIMD code on some), each computed once per distinct
+    value (bit pattern): the lookup table gives a handful, so this costs about as
+    much as numpy's ``np.cos`` and ``np.sin`` of the whole array."""
+    angle = np.asarray(angle, dtype=float)
+    bits, index = np.unique(angle.view(np.int64), return_inverse=True)
+    values = bits.view(float)
+    index = index.reshape(angle.shape)
+    return fpmath.cos(values)[index], fpmath.sin(values)[index]
 
 
 def h_epsilon(alpha, beta, epsilon):
@@ -156,7 +169,7 @@ def initial_qbits(rng, shape, init="uniform-superposition"):
         return alpha, alpha.copy()
     if init == "random":
         theta = rng.uniform(0.0, 2.0 * np.pi, shape)
-        return np.cos(theta), np.sin(theta)
+        return fpmath.cos(theta), fpmath.sin(theta)  # libm: the same bits on every CPU
     raise SolverError(f"qga: init = {init!r} is not one of {list(INIT_MODES)}")
 
 

@@ -1,5 +1,9 @@
 """CMA-ES (pycma, the ``cma`` package) in the unit box, with optional IPOP restarts.
 
+The strategy is pycma's, on arithmetic that gives the same bits on every x86-64
+CPU (``sbms_solvers._pycma.Strategy``: no BLAS sums, no SIMD-dispatched ``exp``, a
+machine-independent eigendecomposition; docs/solvers.md).
+
 The search runs in ``[0, 1]^dim``, mapped affinely onto the problem's bounds
 (the paper problem's box is ±3e-3, far from pycma's sigma scale). Candidates
 are kept inside ``[0, 1]`` by pycma's ``BoundTransform`` transformation
@@ -55,6 +59,8 @@ def cmaes(problem, rng, sigma0=0.3, population=None, restarts=0):
     try:
         import cma  # inside the guard: nothing pycma does to np.random may leak
 
+        from ._pycma import Strategy
+
         box = cma.BoundTransform([0.0, 1.0]).bounds_tf
         box.initialize(dim)
         for restart in range(restarts + 1):
@@ -66,7 +72,7 @@ def cmaes(problem, rng, sigma0=0.3, population=None, restarts=0):
                 "verbose": -9, "verb_log": 0, "verb_disp": 0, "verb_time": False,
             }
             with problem.library():
-                es = cma.CMAEvolutionStrategy(np.asarray(box.inverse(x0)), sigma0, options)
+                es = Strategy(np.asarray(box.inverse(x0)), sigma0, options)
             while True:
                 with problem.library():  # pycma's own time: docs/performance.md
                     if es.stop():

@@ -167,16 +167,19 @@ class Recorded(Watched):
 
 def test_cmaes_candidates_are_those_of_pycmas_own_bound_handling():
     """The population-wide transform changes the speed, not the search: pycma with
-    ``BoundTransform`` (one candidate at a time) asks for the same points."""
+    ``BoundTransform`` (one candidate at a time) asks for the same points (the
+    strategy both ways: pycma's on machine-independent arithmetic, sbms_solvers._pycma)."""
     import math
 
     import cma
+
+    from sbms_solvers._pycma import Strategy
 
     problem = Recorded()
     minimize(problem, "cmaes", budget=1100, seed=9)
     rng = np.random.default_rng(9)  # the solver's draws, in its order
     x0, seed = rng.uniform(0.0, 1.0, problem.dim), int(rng.integers(1, 2**31 - 1))
-    es = cma.CMAEvolutionStrategy(x0, 0.3, {
+    es = Strategy(x0, 0.3, {
         "bounds": [0.0, 1.0], "BoundaryHandler": cma.BoundTransform, "popsize": 8, "seed": seed,
         "maxiter": math.inf, "maxfevals": math.inf, "verbose": -9, "verb_log": 0, "verb_disp": 0})
     saved = np.random.get_state()

@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from . import fpmath
 from . import records as rec
 from .analysis import DEFAULT_TARGETS
 from .suite import _label, stable_hash
@@ -243,7 +244,8 @@ def ecdf_grid(min_dim: int, max_dim: int, budget: int, per_decade: int = 20) -> 
     lo = math.floor(per_decade * math.log10(1.0 / max_dim))
     top = budget / min_dim
     hi = math.ceil(per_decade * math.log10(top))
-    grid = 10.0 ** (np.arange(lo, hi + 1) / per_decade)
+    # libm's pow (numpy's ``10.0 ** array`` is SIMD code on AVX-512 CPUs, other last bits)
+    grid = fpmath.power(10.0, np.arange(lo, hi + 1) / per_decade)
     return np.r_[grid[grid < top], top]
 
 

@@ -158,6 +158,14 @@ def holm(pvalues: list[float]) -> list[float]:
     return adjusted.tolist()
 
 
+P_DIGITS = 4  # significant digits of the p-values pairwise_table stores
+
+
+def significant(value: float, digits: int = P_DIGITS) -> float:
+    """``value`` rounded to ``digits`` significant digits (decimal, correctly rounded)."""
+    return float(format(value, f".{digits}g"))
+
+
 def pairwise_table(records: list[dict], alpha: float = 0.05) -> pd.DataFrame:
     """Every pair of solvers on every problem: Mann-Whitney U, Holm, A12."""
     table = runs_table(records)  # failed runs take part, ranked worst (f = inf)
@@ -176,7 +184,10 @@ def pairwise_table(records: list[dict], alpha: float = 0.05) -> pd.DataFrame:
                           "median_a": float(np.median(x)), "median_b": float(np.median(y)), "U": float(u),
                           "p": float(p), "A12": a12(x, y)})
         for row, adj in zip(block, holm([r["p"] for r in block])):
-            row["p_holm"] = adj
+            # stored to P_DIGITS significant digits: what a report shows, and the same text on every
+            # CPU (with ties scipy's normal approximation takes t**3 from numpy's power, SIMD code on
+            # AVX-512 CPUs); the decision uses the value itself
+            row["p"], row["p_holm"] = significant(row["p"]), significant(adj)
             row["better"] = (row["solver_a"] if row["A12"] > 0.5 else row["solver_b"]) if adj < alpha else "—"
             rows.append(row)
     columns = ["problem", "solver_a", "solver_b", "n_a", "n_b", "median_a", "median_b", "U", "p", "p_holm", "A12",

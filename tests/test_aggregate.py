@@ -343,3 +343,18 @@ def test_report_of_a_real_planted_sweep(tmp_path, monkeypatch, capsys):
     success = pd.read_csv(agg / "success_groups.csv")
     assert list(success["solver"]) == ["random[population=10]", "de", "pso"] and (success["runs"] == 4).all()
     assert (agg / "figures" / "cd_reorient_sine-polynomial-d6.pdf").exists()
+
+
+def test_written_numbers_do_not_depend_on_numpys_simd_paths():
+    """The ECDF grid is libm's 10**(k/20) (numpy's ``10.0 ** array`` is SIMD code on
+    AVX-512 CPUs), and the pairwise p-values are stored to 4 significant digits (with
+    ties, scipy's normal approximation goes through numpy's power): issue 21."""
+    grid = agg_mod.ecdf_grid(6, 12, 2000)
+    lo = math.floor(20 * math.log10(1 / 12))
+    assert grid[:-1].tolist() == [10.0 ** (k / 20) for k in range(lo, lo + len(grid) - 1)] and grid[-1] == 2000 / 6
+    recs = [record(series(1), s, rep, [[1, 10.0], [1000, f]])
+            for s, finals in (("a", [1.0, 2.0, 2.0, 3.0, 0.5]), ("b", [2.0, 4.0, 5.0, 2.0, 6.0]))
+            for rep, f in enumerate(finals)]
+    row = analysis.pairwise_table(recs).iloc[0]
+    p = stats.mannwhitneyu([1.0, 2.0, 2.0, 3.0, 0.5], [2.0, 4.0, 5.0, 2.0, 6.0], alternative="two-sided").pvalue
+    assert row["p"] == float(f"{p:.4g}") == row["p_holm"] and row["p"] != p

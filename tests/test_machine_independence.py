@@ -136,7 +136,7 @@ def test_every_solver_gives_the_same_record_on_other_arithmetic_paths(runs, vari
 
 
 @pytest.mark.xfail(reason="known, docs/solvers.md: scipy's L-BFGS-B (the polish) calls BLAS (ddot, daxpy, "
-                          "dpotrf, ...), whose kernels OpenBLAS picks per CPU", strict=False)
+                          "dpotrf, ...), whose kernels OpenBLAS picks per CPU", strict=True)
 def test_the_gradient_polish_gives_the_same_record_on_other_blas_kernels(runs):
     differ = _differences(runs, "blas", KNOWN)
     assert not differ, differ

@@ -55,6 +55,7 @@ PLANTABLE = ("reorient", "reorient-free", "reorient-and-return", "reach-undistur
 DRAWS = 400  # witnesses tried before an instance is declared impossible (none has needed more than ~40)
 # instance 0 of the paper's robot, task and family at the paper's dimension is the paper's own set-up
 PAPER = {"sbms:chen-zhou-2017/reorient/sine-polynomial-d12/i0": "paper-6dof"}
+PLANTING_BACKEND = "numba"  # the witness is simulated by the default, machine-independent kernels
 
 
 class InstanceError(ValueError):
@@ -192,21 +193,22 @@ def planted(name: str, **options):
     success = data.get("success", {})
     rot_lo = max(rot_lo, 2.0 * float(success.get("attitude_tolerance_deg", 5.0)))
     min_ee = 2.0 * float(success.get("ee_tolerance", 0.05))
-    # the probe: the instance without targets (phi_d = phi_0, q_d = q_0), numpy back end so that
-    # the targets do not depend on the machine's SIMD width or on numba
+    # the probe: the instance without targets (phi_d = phi_0, q_d = q_0), on the numba back end
+    # whatever the user's (SBMS_BENCH_BACKEND): the targets are one set of bits, on every machine
+    # (docs/conventions.md, "Machine independence")
     probe_data = {**data, "task": {**task, "phid_deg": list(task["phi0_deg"]), "ee_displacement": _zeros(data, path)}}
     if not reach:  # reach-undisturbed ends at q0 by definition (its file may not give qd)
         probe_data["task"]["qd"] = task.get("q0", [1.0, 0.0, 0.0, 0.0])
     if closed:
         probe_data["task"].pop("phid_deg")
         probe_data["task"].pop("ee_displacement")
-    probe = PlanningProblem(_spec(probe_data, path, options), backend="numpy")
+    probe = PlanningProblem(_spec(probe_data, path, options), backend=PLANTING_BACKEND)
     spec0, robot = probe.spec, probe.robot
     coarse = None
     if reach:  # the projection's Jacobian at a quarter of the steps (no doubling): 4x cheaper, as good a direction
         steps = max(1, spec0.steps // 4)
         coarse = PlanningProblem(_spec(probe_data, path, {**options, "steps": steps, "max_steps": steps}),
-                                 backend="numpy")
+                                 backend=PLANTING_BACKEND)
     rng = np.random.default_rng(_seed(parts))
     lo, hi = probe.lower, probe.upper
     mid, half = (lo + hi) / 2, (hi - lo) / 2
@@ -279,4 +281,4 @@ def _with_final(probe, data, path, options, parts, phif):
     task = {**data["task"], "qd": data["task"].get("q0", [1.0, 0.0, 0.0, 0.0]), "phid": [float(v) for v in phif],
             "ee_displacement": _zeros(data, path)}
     task.pop("phid_deg", None)
-    return PlanningProblem(_spec({**data, "task": task}, path, options), backend="numpy")
+    return PlanningProblem(_spec({**data, "task": task}, path, options), backend=PLANTING_BACKEND)

@@ -32,7 +32,7 @@ THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
 
 
 def get(name, **options):
-    return sbms_bench.get_problem(name, backend="numpy", **options)
+    return sbms_bench.get_problem(name, **options)  # the numba back end, which planting simulates with
 
 
 def test_the_names_cover_every_template_task_and_family():

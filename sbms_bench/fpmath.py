@@ -14,16 +14,26 @@ fixed pairwise order (``np.sum``), but products with BLAS (``@``, ``np.dot``,
 The functions take scalars or arrays and return float64 arrays (numpy's
 semantics at the edges: NaN outside the domain, +-inf at the poles), a Python
 float for a Python scalar. Cost: ~0.1 us per element (docs/performance.md).
+
+The module also serves as the ``ops`` of the backend-generic model and
+trajectory code on numpy arrays (in place of ``numpy``): it has the names that
+code uses (``sin``, ``cos``, ``sqrt``, ``asin`` ...), so the numeric path of a
+function written once for numpy and CasADi gets these bits. Where libm element by
+element is too slow (the 801-point joint-rate grid of a limited problem's every
+evaluation), :data:`VECTORISED` has ``sin``, ``cos`` and ``sincos`` from
+arithmetic alone (:func:`sincos_arithmetic`): vectorised, as deterministic, not
+libm's bits.
 """
 
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
-__all__ = ["sin", "cos", "tan", "arcsin", "arccos", "arctan", "arctan2", "exp", "log", "power", "hypot",
-           "norm", "dot", "matvec", "matmul"]
+__all__ = ["sin", "cos", "tan", "arcsin", "arccos", "arctan", "arctan2", "exp", "log", "power", "hypot", "tanh",
+           "asin", "sqrt", "sincos", "sincos_arithmetic", "VECTORISED", "NUMPY", "norm", "dot", "matvec", "matmul"]
 
 
 def _guard(fn, edge):
@@ -58,12 +68,18 @@ def _power_edge(x, y):
 def _elementwise(fn, nargs: int):
     scalar = _guard(fn, {1: _nan, 2: _nan}[nargs]) if fn not in _EDGES else _guard(fn, _EDGES[fn])
     ufunc = np.frompyfunc(scalar, nargs, 1)
+    fast = np.frompyfunc(fn, nargs, 1)  # the C function itself: a third cheaper, raises at an edge value
 
     def apply(*args):
         if all(isinstance(a, (float, int)) for a in args):
             return scalar(*(float(a) for a in args))
-        arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in args))
-        return ufunc(*arrays).astype(float) if arrays[0].ndim else np.float64(scalar(*(float(a) for a in arrays)))
+        arrays = [np.asarray(a, dtype=float) for a in args]
+        if all(a.ndim == 0 for a in arrays):
+            return np.float64(scalar(*(float(a) for a in arrays)))
+        try:  # the ufuncs broadcast
+            return fast(*arrays).astype(float)
+        except (ValueError, OverflowError):
+            return ufunc(*arrays).astype(float)
 
     apply.__name__ = fn.__name__
     apply.__doc__ = f"``math.{fn.__name__}`` elementwise (numpy's edge values)."
@@ -83,6 +99,86 @@ exp = _elementwise(math.exp, 1)
 log = _elementwise(math.log, 1)
 power = _elementwise(math.pow, 2)
 hypot = _elementwise(math.hypot, 2)
+tanh = _elementwise(math.tanh, 1)
+asin = arcsin  # CasADi's (and numpy 2's) name: generic code calls ops.asin
+sqrt = np.sqrt  # correctly rounded (IEEE), the same bits everywhere
+
+
+def sincos(x):
+    """(sin x, cos x) by libm (:func:`sin`, :func:`cos`)."""
+    return sin(x), cos(x)
+
+
+# Cody-Waite reduction by pi/2 in three parts (fdlibm's e_rem_pio2.c): _PIO2_1 and _PIO2_2 carry
+# 33 significant bits each, so k * _PIO2_1 and k * _PIO2_2 are exact for |k| < 2^20
+_INV_PIO2 = 6.36619772367581382433e-01
+_PIO2_1 = 1.57079632673412561417e+00
+_PIO2_2 = 6.07710050630396597660e-11
+_PIO2_2T = 2.02226624879595063154e-21
+# fdlibm's k_sin.c / k_cos.c minimax coefficients on [-pi/4, pi/4]
+_S = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+      2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_C = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+      -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+
+
+_REDUCTION_LIMIT = 2.0**20 * math.pi / 2  # |x| beyond this: libm (k * _PIO2_1 is no longer exact)
+_CHUNK = 16384  # elements per pass: the ~25 temporaries stay in the cache
+
+
+def _sincos_kernel(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    k = np.rint(x * _INV_PIO2)
+    r = ((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_2T
+    z = r * r
+    s = r + (r * z) * (_S[0] + z * (_S[1] + z * (_S[2] + z * (_S[3] + z * (_S[4] + z * _S[5])))))
+    c = 1.0 - (0.5 * z - (z * z) * (_C[0] + z * (_C[1] + z * (_C[2] + z * (_C[3] + z * (_C[4] + z * _C[5]))))))
+    quadrant = k - 4.0 * np.floor(k * 0.25)  # k mod 4, exactly
+    odd = (quadrant == 1.0) | (quadrant == 3.0)
+    sine, cosine = np.where(odd, c, s), np.where(odd, s, c)
+    np.negative(sine, out=sine, where=quadrant >= 2.0)
+    np.negative(cosine, out=cosine, where=(quadrant == 1.0) | (quadrant == 2.0))
+    return sine, cosine
+
+
+def sincos_arithmetic(x) -> tuple[np.ndarray, np.ndarray]:
+    """(sin x, cos x) of an array from +, -, *, rint and floor alone: vectorised, and the
+    same bits on every CPU (numpy applies each operation separately, so nothing is
+    contracted into an FMA), but not libm's bits.
+
+    x = k pi/2 + r with |r| <= pi/4 (three-part Cody-Waite reduction, exact products
+    for |x| < 2^20 pi/2 = 1.6e6; larger |x|, NaN and inf go to libm), then fdlibm's
+    kernel polynomials of r and the quadrant k mod 4. Error: at most 1 ulp of the
+    result against libm on |x| < 1e3, 2 ulp up to 1e6 (measured on 2e5 uniform
+    samples each; ~85 % of the values are libm's to the bit). Cost about that of
+    numpy's np.sin and np.cos together (~35 array operations, in cache-sized
+    chunks), an eighth of libm element by element (:func:`sincos`)."""
+    x = np.asarray(x, dtype=float)
+    flat = x.ravel()
+    sine, cosine = np.empty_like(flat), np.empty_like(flat)
+    with np.errstate(invalid="ignore", over="ignore"):
+        for i in range(0, flat.size, _CHUNK):
+            sine[i:i + _CHUNK], cosine[i:i + _CHUNK] = _sincos_kernel(flat[i:i + _CHUNK])
+    outside = ~(np.abs(flat) < _REDUCTION_LIMIT)
+    if outside.any():
+        sine[outside], cosine[outside] = sin(flat[outside]), cos(flat[outside])
+    return sine.reshape(x.shape), cosine.reshape(x.shape)
+
+
+VECTORISED = SimpleNamespace(
+    sin=lambda x: sincos_arithmetic(x)[0], cos=lambda x: sincos_arithmetic(x)[1], sincos=sincos_arithmetic,
+    sqrt=np.sqrt, __doc__="ops with sin and cos by :func:`sincos_arithmetic` (use its sincos: one reduction)")
+
+
+class _Numpy:
+    """numpy, but with this module's transcendental functions."""
+
+    def __getattr__(self, name):
+        return getattr(np, name)
+
+
+NUMPY = _Numpy()  # the namespace for generated numpy code that calls _np.sin (...): sbms_bench.codegen's
+for _name in ("sin", "cos", "tan", "arcsin", "arccos", "arctan", "arctan2", "exp", "log", "power", "hypot", "tanh"):
+    setattr(NUMPY, _name, globals()[_name])
 
 
 def dot(a, b) -> np.ndarray:

@@ -22,16 +22,19 @@ from functools import cached_property
 
 import numpy as np
 
+from . import fpmath
 from .problem_registry import register_family
 
 # Rows: value, first and second derivative at s = 1 of s^3, s^4, s^5 (and s^6, s^7).
 _M345 = np.array([[1.0, 1.0, 1.0], [3.0, 4.0, 5.0], [6.0, 12.0, 20.0]])
 _M67 = np.array([[1.0, 1.0], [6.0, 7.0], [30.0, 42.0]])
-_INV345 = np.linalg.inv(_M345)
-# C345 = _INV345 @ ([dpsi, 0, 0] - _M67 @ [C6, C7]) = g * dpsi + h6 * C6 + h7 * C7
-_G = _INV345[:, 0]
-_H6 = -_INV345 @ _M67[:, 0]
-_H7 = -_INV345 @ _M67[:, 1]
+# C345 = _M345^-1 ([dpsi, 0, 0] - _M67 [C6, C7]) = g dpsi + h6 C6 + h7 C7. _M345^-1 is
+# [[10, -4, 1/2], [-15, 7, -1], [6, -3, 1/2]], so g (its first column) and h6, h7 are whole
+# numbers: written out, not computed (LAPACK's inverse rounds, CPU by CPU);
+# tests/test_trajectory.py checks that they solve the system exactly.
+_G = np.array([10.0, -15.0, 6.0])
+_H6 = np.array([-1.0, 3.0, -3.0])
+_H7 = np.array([-3.0, 8.0, -6.0])
 BRANCHES = ("principal", "other")
 
 
@@ -127,12 +130,12 @@ class SinePolynomial:
 
     @cached_property
     def psi0(self) -> np.ndarray:
-        psi = np.arcsin(np.clip((self.phi0 - self.centre) / self.amplitude, -1.0, 1.0))
+        psi = fpmath.arcsin(np.clip((self.phi0 - self.centre) / self.amplitude, -1.0, 1.0))
         return np.pi - psi if self.initial_branch == "other" else psi
 
     @cached_property
     def psif(self) -> np.ndarray:
-        psi = np.arcsin(np.clip((self.phid - self.centre) / self.amplitude, -1.0, 1.0))
+        psi = fpmath.arcsin(np.clip((self.phid - self.centre) / self.amplitude, -1.0, 1.0))
         return np.pi - psi if self.final_branch == "other" else psi
 
     def coefficients(self, b: np.ndarray, psif: np.ndarray | None = None) -> np.ndarray:
@@ -193,10 +196,9 @@ def phase(traj: SinePolynomial, b7, b6, i: int, psif, s):
 
 
 def final_phase(traj: SinePolynomial, phif, ops):
-    """psi(t_f) reaching the joint angles ``phif`` (asin on the trajectory's final branch)."""
-    psi = [ops.arcsin((phif[i] - float(traj.centre[i])) / float(traj.amplitude[i]))
-           if ops is np else ops.asin((phif[i] - float(traj.centre[i])) / float(traj.amplitude[i]))
-           for i in range(len(traj.phi0))]
+    """psi(t_f) reaching the joint angles ``phif`` (asin on the trajectory's final branch;
+    ``ops``: :mod:`sbms_bench.fpmath` for numbers, or casadi)."""
+    psi = [ops.asin((phif[i] - float(traj.centre[i])) / float(traj.amplitude[i])) for i in range(len(traj.phi0))]
     return [np.pi - p for p in psi] if traj.final_branch == "other" else psi
 
 
@@ -204,13 +206,19 @@ def joint_state(traj: SinePolynomial, b, psif, s, ops):
     """Joint angles, rates and accelerations at normalised times ``s``.
 
     ``b`` is indexable as ``b[2i]`` (= b_i7) and ``b[2i+1]`` (= b_i6), ``psif``
-    as ``psif[i]``. Returns three lists of n scalars/arrays.
+    as ``psif[i]``; ``ops`` provides sin and cos (and may provide both at once,
+    ``sincos``): :mod:`sbms_bench.fpmath` (or its ``VECTORISED``) for numbers, or
+    casadi. Returns three lists of n scalars/arrays.
     """
+    n = len(traj.phi0)
+    phases = [phase(traj, b[2 * i], b[2 * i + 1], i, psif[i], s) for i in range(n)]
+    if hasattr(ops, "sincos"):  # numbers: one call for every joint (the per-call cost dominates small batches)
+        trig = zip(*ops.sincos(np.stack(np.broadcast_arrays(*(p[0] for p in phases)))))
+    else:
+        trig = ((ops.sin(p[0]), ops.cos(p[0])) for p in phases)
     phi, dphi, ddphi = [], [], []
-    for i in range(len(traj.phi0)):
+    for i, ((psi, dpsi, ddpsi), (sn, cs)) in enumerate(zip(phases, trig)):
         a, c = float(traj.amplitude[i]), float(traj.centre[i])
-        psi, dpsi, ddpsi = phase(traj, b[2 * i], b[2 * i + 1], i, psif[i], s)
-        sn, cs = ops.sin(psi), ops.cos(psi)
         phi.append(a * sn + c)
         dphi.append(a * cs * dpsi)
         ddphi.append(a * (cs * ddpsi - sn * dpsi * dpsi))

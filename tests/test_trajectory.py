@@ -1,9 +1,13 @@
 """Sinusoidal-polynomial joint trajectories (eq. 11-12)."""
 
+from fractions import Fraction
+
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from sbms_bench.trajectory import SinePolynomial, joint_state
+from sbms_bench.trajectory import _G, _H6, _H7, _M67, _M345, SinePolynomial, joint_state
+
+from sine_rounding import joint_end_bounds, joint_start_bound
 
 
 def _traj(rng, n=6, tf=5.0):
@@ -16,19 +20,37 @@ def _traj(rng, n=6, tf=5.0):
 
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), scale=st.floats(1e-6, 3e-3), tf=st.floats(0.5, 20.0))
-def test_boundary_conditions_hold_exactly(seed, scale, tf):
+def test_boundary_conditions_hold_to_their_rounding(seed, scale, tf):
     rng = np.random.default_rng(seed)
     traj = _traj(rng, tf=tf)
     b = rng.uniform(-scale, scale, 12)
     psif = traj.psif
-    # "exact" = up to rounding of the polynomial's largest term (b_i7 t_f^7 can reach 1e6 rad)
-    terms = np.abs(traj.coefficients(b) * tf ** np.arange(8)).max()
-    tol = 1e-14 * max(1.0, terms) * np.abs(traj.amplitude).max()
-    for s, target in ((0.0, traj.phi0), (1.0, traj.phid)):
-        phi, dphi, ddphi = (np.array(v) for v in joint_state(traj, list(b), list(psif), s, np))
-        np.testing.assert_allclose(phi, target, rtol=0, atol=tol)
-        np.testing.assert_allclose(dphi, 0.0, atol=10 * tol / tf)
-        np.testing.assert_allclose(ddphi, 0.0, atol=100 * tol / tf**2)
+    # the bounds of tests/sine_rounding.py. s = 0: psi = psi_0 exactly (every term carries s^3), the
+    # rate and acceleration exactly 0 (s^2, s); phi_0 is missed only by the rounding of asin and back
+    phi, dphi, ddphi = (np.array(v) for v in joint_state(traj, list(b), list(psif), 0.0, np))
+    np.testing.assert_array_less(np.abs(phi - traj.phi0), joint_start_bound(traj, phi))
+    assert not np.any(dphi) and not np.any(ddphi)
+    # s = 1: the terms b_ik t_f^k (up to ~1e6 rad) cancel to psi_f
+    phi, dphi, ddphi = (np.array(v) for v in joint_state(traj, list(b), list(psif), 1.0, np))
+    angle, rate, accel = joint_end_bounds(traj, b, psif, phi)
+    np.testing.assert_array_less(np.abs(phi - traj.phid), angle)
+    np.testing.assert_array_less(np.abs(dphi), rate)
+    np.testing.assert_array_less(np.abs(ddphi), accel)
+
+
+def test_boundary_coefficients_solve_their_system_exactly():
+    """G, H6, H7 (whole numbers, written out) solve M345 C345 = [dpsi, 0, 0] - M67 [C6, C7]
+    exactly, so the sine family's end conditions hold up to the rounding of the sums alone."""
+    m345 = [[Fraction(v) for v in row] for row in _M345]
+    m67 = [[Fraction(v) for v in row] for row in _M67]
+    inverse = [[10, -4, Fraction(1, 2)], [-15, 7, -1], [6, -3, Fraction(1, 2)]]
+    for i in range(3):
+        for j in range(3):
+            assert sum(m345[i][k] * inverse[k][j] for k in range(3)) == (i == j)
+    for vector, rhs in ((_G, [1, 0, 0]), (_H6, [-m67[r][0] for r in range(3)]), (_H7, [-m67[r][1] for r in range(3)])):
+        assert all(float(v).is_integer() for v in vector)
+        assert [sum(m345[r][k] * Fraction(vector[k]) for k in range(3)) for r in range(3)] == rhs
+    np.testing.assert_array_equal(_G, [row[0] for row in inverse])
 
 
 def test_joint_limits_are_never_crossed(rng):

@@ -16,8 +16,12 @@ each step applied on the left.
 
 from __future__ import annotations
 
+from fractions import Fraction
+from functools import lru_cache
+
 import numpy as np
 
+from . import fpmath
 from .quaternion import angle_between, qexp, qmul
 
 SCHEMES = {
@@ -93,7 +97,7 @@ def integrate(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 0.0, 0.0, 0.0)
     steps = total // m
     w = omega.reshape(3, pop, steps, m)
     theta = magnus_rotation(scheme, tf / steps, [tuple(w[k, :, :, j] for k in range(3)) for j in range(m)], frame)
-    dq = np.stack(qexp(theta, np), axis=0)  # (4, pop, steps)
+    dq = np.stack(qexp(theta, fpmath), axis=0)  # (4, pop, steps)
     q0 = np.asarray(q0, dtype=float)
     if frame == "inertial":  # q_N = dq_N ... dq_1 q0
         dq = product_tree(dq[..., ::-1])
@@ -105,11 +109,28 @@ def integrate(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 0.0, 0.0, 0.0)
 def coarse_weights(scheme: str) -> np.ndarray:
     """(m, 2m) weights: the rates at the Gauss nodes of a double step, from the
     rates at the 2m nodes of its two steps by interpolation of degree 2m - 1,
-    exact enough that the double step keeps the scheme's order."""
+    exact enough that the double step keeps the scheme's order.
+
+    Weight (i, j) is the Lagrange basis polynomial of fine node j at coarse node i,
+    prod_{l != j} (coarse_i - fine_l) / (fine_j - fine_l), computed exactly in
+    rational arithmetic from the float nodes and rounded once: the same bits on
+    every machine (an inverse by LAPACK and a product by BLAS round CPU by CPU)."""
+    return np.array(_lagrange_weights(scheme))
+
+
+@lru_cache(maxsize=None)
+def _lagrange_weights(scheme: str) -> tuple[tuple[float, ...], ...]:
     c = SCHEMES[scheme]
-    fine, coarse = np.r_[c, 1.0 + c], 2.0 * c
-    k = fine.size
-    return np.vander(coarse, k, increasing=True) @ np.linalg.inv(np.vander(fine, k, increasing=True))
+    fine = [Fraction(float(v)) for v in np.r_[c, 1.0 + c]]
+
+    def weight(x: Fraction, j: int) -> float:
+        out = Fraction(1)
+        for k, node in enumerate(fine):
+            if k != j:
+                out *= (x - node) / (fine[j] - node)
+        return float(out)
+
+    return tuple(tuple(weight(Fraction(float(x)), j) for j in range(len(fine))) for x in 2.0 * c)
 
 
 def richardson_factor(scheme: str) -> float:
@@ -133,7 +154,7 @@ def integrate_with_estimate(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 
         h = tf / steps
         theta = magnus_rotation(scheme, h, [tuple(omega[k, :, -m + j] for k in range(3)) for j in range(m)], frame)
         coarse = integrate(scheme, 2 * h * pairs, virtual, q0, frame)
-        coarse = np.stack(apply_step(tuple(coarse.T), qexp(theta, np), frame), axis=-1)
+        coarse = np.stack(apply_step(tuple(coarse.T), qexp(theta, fpmath), frame), axis=-1)
     else:
         coarse = integrate(scheme, tf, virtual, q0, frame)
     return fine, angle_between(fine, coarse) / richardson_factor(scheme)
@@ -157,7 +178,7 @@ def cumulative(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 0.0, 0.0, 0.0
     steps = omega.shape[-1] // m
     w = omega.reshape(3, steps, m)
     theta = magnus_rotation(scheme, tf / steps, [tuple(w[k, :, j] for k in range(3)) for j in range(m)], frame)
-    dq = np.stack(qexp(theta, np), axis=-1)
+    dq = np.stack(qexp(theta, fpmath), axis=-1)
     out = np.empty((steps + 1, 4))
     q = np.asarray(q0, dtype=float)
     out[0] = q
@@ -175,11 +196,11 @@ def largest_excursion(scheme: str, tf: float, omega: np.ndarray, q0=(1.0, 0.0, 0
     pop, steps = omega.shape[1], omega.shape[-1] // m
     w = omega.reshape(3, pop, steps, m)
     theta = magnus_rotation(scheme, tf / steps, [tuple(w[k, :, :, j] for k in range(3)) for j in range(m)], frame)
-    dq = qexp(theta, np)  # 4 arrays (pop, steps)
+    dq = qexp(theta, fpmath)  # 4 arrays (pop, steps)
     q0 = tuple(float(v) for v in q0)
     q = tuple(np.full(pop, v) for v in q0)
     closest = np.ones(pop)
     for k in range(steps):
         q = apply_step(q, tuple(d[:, k] for d in dq), frame)
         closest = np.minimum(closest, np.abs(sum(a * b for a, b in zip(q, q0))))
-    return 2.0 * np.arccos(np.minimum(closest, 1.0))
+    return 2.0 * fpmath.arccos(np.minimum(closest, 1.0))

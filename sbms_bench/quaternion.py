@@ -2,12 +2,16 @@
 
 ``q`` rotates base-frame vectors into the inertial frame: ``v_I = q (0, v_B) q*``.
 Kinematics with the angular velocity in the base frame: ``dq/dt = 1/2 q (0, w_B)``.
-Functions taking tuples are backend-generic like :mod:`sbms_bench.spatial`.
+Functions taking tuples are backend-generic like :mod:`sbms_bench.spatial`;
+the array functions' transcendental functions are :mod:`sbms_bench.fpmath`'s
+(the same bits on every CPU).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from . import fpmath
 
 
 def qmul(p, q):
@@ -30,11 +34,11 @@ def qexp(theta, ops):
     # sin(h)/|t| = 0.5 sinc-like factor; the series avoids 0/0 at small angles
     # (increments are small, so the series is taken below a generous 1e-2 rad).
     series = 0.5 - sq / 48.0 + sq * sq / 3840.0
-    if ops is np:
+    if ops is np or ops is fpmath:  # numbers: fpmath's sin and cos (numpy's depend on the CPU)
         big = half > 5e-3
         safe = np.where(big, 2.0 * half, 1.0)
-        factor = np.where(big, np.sin(half) / safe, series)
-        w = np.cos(half)
+        factor = np.where(big, fpmath.sin(half) / safe, series)
+        w = fpmath.cos(half)
     else:
         factor = ops.if_else(half > 5e-3, ops.sin(half) / (2.0 * half + (half <= 5e-3)), series)
         w = ops.cos(half)
@@ -60,13 +64,13 @@ def angle_between(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
     """Rotation angle (rad) of q1^-1 q2 for unit quaternions; arrays of shape (..., 4)."""
     r = multiply(conj(q1), q2)
     # 2 atan2(|v|, |w|) stays accurate at small angles, where 2 acos(|w|) does not.
-    return 2.0 * np.arctan2(np.linalg.norm(r[..., 1:], axis=-1), np.abs(r[..., 0]))
+    return 2.0 * fpmath.arctan2(fpmath.norm(r[..., 1:], axis=-1), np.abs(r[..., 0]))
 
 
 def distance(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
     """min(|q1 - q2|, |q1 + q2|): the Euclidean quaternion distance up to sign."""
     q1, q2 = np.asarray(q1), np.asarray(q2)
-    return np.minimum(np.linalg.norm(q1 - q2, axis=-1), np.linalg.norm(q1 + q2, axis=-1))
+    return np.minimum(fpmath.norm(q1 - q2, axis=-1), fpmath.norm(q1 + q2, axis=-1))
 
 
 def conj(q: np.ndarray) -> np.ndarray:
@@ -83,7 +87,7 @@ def multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 def to_rpy(q: np.ndarray) -> np.ndarray:
     """Roll-pitch-yaw (rad) with R = Rz(yaw) Ry(pitch) Rx(roll); arrays (..., 4) -> (..., 3)."""
     w, x, y, z = np.moveaxis(np.asarray(q, float), -1, 0)
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    roll = fpmath.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = fpmath.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = fpmath.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     return np.stack([roll, pitch, yaw], axis=-1)

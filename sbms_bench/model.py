@@ -17,7 +17,8 @@ Conventions (see ``docs/conventions.md``):
 
 The functions here are backend-generic (see :mod:`sbms_bench.spatial`): joint
 angles may be floats, numpy arrays (a batch) or CasADi ``SX``. ``ops`` is the
-module providing ``sin``/``cos`` (``numpy`` or ``casadi``).
+module providing ``sin``/``cos``: :mod:`sbms_bench.fpmath` for numbers (numpy's
+own depend on the CPU), or ``casadi``.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from functools import cached_property
 
 import numpy as np
 
-from . import spatial as sp
+from . import fpmath, spatial as sp
 from .spatial import Mat, Vec
 
 
@@ -44,15 +45,15 @@ class Frame:
 
     @cached_property
     def rotation(self) -> Mat:
-        r, p, y = (float(v) for v in self.rpy)
-        rz = sp.rot_z(float(np.cos(y)), float(np.sin(y)))
-        ry = sp.rot_y(float(np.cos(p)), float(np.sin(p)))
-        return sp.matmul(sp.matmul(rz, ry), sp.rot_x(float(np.cos(r)), float(np.sin(r))))
+        r, p, y = (float(v) for v in self.rpy)  # libm's cos and sin (numpy's depend on the CPU)
+        rz = sp.rot_z(math.cos(y), math.sin(y))
+        ry = sp.rot_y(math.cos(p), math.sin(p))
+        return sp.matmul(sp.matmul(rz, ry), sp.rot_x(math.cos(r), math.sin(r)))
 
     @classmethod
     def dh(cls, theta: float, d: float, a: float, alpha: float) -> "Frame":
         """Rz(theta) Tz(d) Tx(a) Rx(alpha) = Trans(a cos theta, a sin theta, d) Rot(alpha, 0, theta)."""
-        return cls((sp.mul(float(a), float(np.cos(theta))), sp.mul(float(a), float(np.sin(theta))), float(d)),
+        return cls((sp.mul(float(a), math.cos(theta)), sp.mul(float(a), math.sin(theta)), float(d)),
                    (float(alpha), 0.0, float(theta)))
 
 
@@ -309,7 +310,7 @@ def _dense(robot: Robot, phi) -> dict:
     ``ee``, ``ee_v``, ``ee_w`` are lists with one entry per end effector."""
     n = robot.n
     phi_b = tuple(np.full(n, float(p)) for p in phi)
-    kin = forward_kinematics(robot, phi_b, np)
+    kin = forward_kinematics(robot, phi_b, fpmath)
     tws = joint_twists(robot, kin, tuple(np.eye(n)))
 
     def cols(v) -> np.ndarray:

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from . import fpmath
 from .model import EndEffector, Frame, Link, Robot, validate_inertia
 
 
@@ -415,7 +416,7 @@ def _limits(fields: _Fields, robot: Robot) -> dict:
 
 def _unit_quaternion(fields: _Fields, key: str, default=None) -> np.ndarray:
     q = fields.array(key, (4,), default=default)
-    norm = float(np.linalg.norm(q))
+    norm = float(fpmath.norm(q))  # not np.linalg.norm: BLAS, whose bits depend on the CPU
     if abs(norm - 1.0) > 1e-3:
         fields.fail(key, f"must be a unit quaternion (w, x, y, z); its norm is {norm:.6g}")
     return q / norm

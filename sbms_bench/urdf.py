@@ -101,7 +101,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import spatial as sp
+from . import fpmath, spatial as sp
 from .model import EndEffector, Frame, Link, Robot, compose, joint_rotation, validate_inertia
 from .problem_file import ProblemFileError
 
@@ -205,7 +205,8 @@ def _transform(frames) -> tuple[np.ndarray, np.ndarray]:
 
 def _inverse_frame(frames) -> Frame:
     rot, trans = _transform(frames)
-    return Frame(tuple(float(v) for v in -rot.T @ trans), tuple(float(v) for v in rpy_from_matrix(rot.T)))
+    return Frame(tuple(float(v) for v in -fpmath.matvec(rot.T, trans)),
+                 tuple(float(v) for v in rpy_from_matrix(rot.T)))
 
 
 class _Reader:
@@ -475,9 +476,10 @@ class _Reader:
                     rpy_rot, inertial.inertia)
             else:
                 rot, trans = _transform(self._path(ref, m))
-                com = tuple(float(v) for v in trans + rot @ np.array(inertial.xyz, float))
-                r = rot @ np.array(rpy_rot, float)
-                inertia = r @ np.array(inertial.inertia, float) @ r.T
+                # products without BLAS (its bits depend on the CPU)
+                com = tuple(float(v) for v in trans + fpmath.matvec(rot, inertial.xyz))
+                r = fpmath.matmul(rot, rpy_rot)
+                inertia = fpmath.matmul(fpmath.matmul(r, inertial.inertia), r.T)
             parts.append((inertial.mass, com, np.array(inertia, float)))
         if not parts:
             own = self.links[ref]
@@ -491,7 +493,7 @@ class _Reader:
             total = np.zeros((3, 3))
             for m, ci, ii in parts:
                 s = np.array(ci) - c
-                total += ii + m * (s @ s * np.eye(3) - np.outer(s, s))
+                total += ii + m * (fpmath.dot(s, s) * np.eye(3) - np.outer(s, s))
             com, inertia = tuple(float(v) for v in c), 0.5 * (total + total.T)
         return float(mass), com, tuple(tuple(float(v) for v in row) for row in np.asarray(inertia, float))
 

@@ -63,14 +63,15 @@ the same code runs on floats, numpy arrays and CasADi SX (only arithmetic is use
 
 from __future__ import annotations
 
+import decimal
 from dataclasses import dataclass
+from fractions import Fraction
 from functools import cached_property, lru_cache
 from typing import NamedTuple
 
 import numpy as np
-from numpy.polynomial import legendre as _leg
-from numpy.polynomial import polynomial as _poly
 
+from . import fpmath
 from .problem_registry import register_family
 
 JACOBI_ALPHA = 6  # P_k = P_k^(alpha, alpha): orthogonal for the weight (s^3 (1-s)^3)^2
@@ -84,47 +85,100 @@ class Basis(NamedTuple):
     scale: np.ndarray  # (m,) M_k = max |s^3 (1-s)^3 P_k(2s-1)|
     factor: np.ndarray  # (m, m) power series in y = 2s-1 of P_k(y) / M_k (the factor R)
     full: np.ndarray  # (m, m+6) power series in s of B_k(s)
-    slope: np.ndarray  # (m, m+1) Legendre series in y = 2s-1 of 3 v p_k + u dp_k/ds (for joint_extrema)
+    slope: np.ndarray  # (m, m+1) power series in y = 2s-1 of 3 v p_k + u dp_k/ds (for joint_extrema)
 
 
-def _gegenbauer_y(k: int) -> np.ndarray:
-    """Power series in y of C_k^(lambda)(y), lambda = alpha + 1/2 (proportional to P_k^(alpha, alpha))."""
-    lam = JACOBI_ALPHA + 0.5
-    c_prev, c = np.array([1.0]), np.array([0.0, 2.0 * lam])
+def _gegenbauer_y(k: int) -> list[Fraction]:
+    """Power series in y of C_k^(lambda)(y), lambda = alpha + 1/2 (proportional to
+    P_k^(alpha, alpha)), exactly (rational coefficients)."""
+    lam = Fraction(2 * JACOBI_ALPHA + 1, 2)
+    c_prev, c = [Fraction(1)], [Fraction(0), 2 * lam]
     if k == 0:
         return c_prev
     for j in range(2, k + 1):  # j C_j = 2 (j + lam - 1) y C_{j-1} - (j + 2 lam - 2) C_{j-2}
-        c_prev, c = c, _poly.polysub(2.0 * (j + lam - 1.0) * _poly.polymulx(c), (j + 2.0 * lam - 2.0) * c_prev) / j
+        up = [Fraction(0)] + [2 * (j + lam - 1) * v for v in c]
+        c_prev, c = c, [(u - (j + 2 * lam - 2) * (c_prev[i] if i < len(c_prev) else 0)) / j
+                        for i, u in enumerate(up)]
     return c
 
 
-def _max_abs_on_interval(leg_coef: np.ndarray) -> float:
-    """max_{y in [-1, 1]} |f(y)| of a Legendre series (endpoints and critical points)."""
-    roots = _leg.legroots(_leg.legder(leg_coef)) if len(leg_coef) > 2 else np.array([])
-    y = np.concatenate([[-1.0, 1.0], np.clip(np.real(roots), -1.0, 1.0), np.linspace(-1.0, 1.0, 201)])
-    return float(np.abs(_leg.legval(y, leg_coef)).max())
+def _polymul(a, b) -> list:
+    """Product of two power series (exact for Fractions)."""
+    out = [0] * (len(a) + len(b) - 1)
+    for i, ai in enumerate(a):
+        for j, bj in enumerate(b):
+            out[i + j] += ai * bj
+    return out
+
+
+def _polyder(c) -> list:
+    return [i * c[i] for i in range(1, len(c))]
+
+
+_DIGITS = decimal.Context(prec=50)  # for M_k: its float is its correctly rounded value
+
+
+def _decimal(v: Fraction) -> decimal.Decimal:
+    return _DIGITS.divide(decimal.Decimal(v.numerator), decimal.Decimal(v.denominator))
+
+
+def _value(c, y: decimal.Decimal) -> decimal.Decimal:
+    acc = decimal.Decimal(0)
+    for v in reversed(c):
+        acc = _DIGITS.add(_DIGITS.multiply(acc, y), v)
+    return acc
+
+
+def _max_abs_on_interval(coef: list[Fraction]) -> decimal.Decimal:
+    """max_{y in [-1, 1]} |f(y)| of an exact power series, to 50 digits: at the critical
+    points, found in floats (:func:`_sign_change_roots`) and polished by Newton's
+    method in 50-digit decimals, and on a 201-point grid with the ends."""
+    d1 = _polyder(coef)
+    c, dc, ddc = ([_decimal(v) for v in p] for p in (coef, d1, _polyder(d1)))
+    crit = _sign_change_roots(np.array([[float(v) for v in d1]]))[0] if len(coef) > 2 else ()
+    best = max(abs(_value(c, decimal.Decimal(float(y)))) for y in np.linspace(-1.0, 1.0, 201))
+    for y0 in crit:
+        y = decimal.Decimal(float(y0))
+        for _ in range(6):  # quadratic convergence from float accuracy: 1e-13 -> 1e-26 -> 1e-50
+            curvature = _value(ddc, y)
+            if curvature == 0:
+                break
+            y = _DIGITS.subtract(y, _DIGITS.divide(_value(dc, y), curvature))
+        if -1 <= y <= 1:
+            best = max(best, abs(_value(c, y)))
+    return best
+
+
+# s^3 (1-s)^3 in s and in y = 2s - 1: ((1 - y^2) / 4)^3
+_ENVELOPE_Y = [Fraction(v, 64) for v in (1, 0, -3, 0, 3, 0, -1)]
 
 
 @lru_cache(maxsize=None)
 def basis(m: int) -> Basis:
-    """The tables of the first m shape terms (see the module docstring)."""
-    envelope_y = _leg.poly2leg(_poly.polypow([0.25, 0.0, -0.25], 3))  # s^3 (1-s)^3 = ((1 - y^2) / 4)^3
-    one_minus_y2 = _leg.poly2leg([1.0, 0.0, -1.0])
-    y_of_s = np.array([-1.0, 2.0])
+    """The tables of the first m shape terms (see the module docstring). Each entry is
+    the correctly rounded value of its exact expression: the polynomials are exact
+    rationals, M_k is known to 50 digits. No BLAS or LAPACK (their bits depend on the CPU)."""
+    y_of_s = [Fraction(-1), Fraction(2)]
     scale, factor, full, slope = np.zeros(m), np.zeros((m, m)), np.zeros((m, m + 6)), np.zeros((m, m + 1))
     for k in range(m):
         p_y = _gegenbauer_y(k)
-        p_leg = _leg.poly2leg(p_y)
-        scale[k] = _max_abs_on_interval(_leg.legmul(envelope_y, p_leg))
-        p_y, p_leg = p_y / scale[k], p_leg / scale[k]
-        p_s = np.array([p_y[-1]])  # p_k(2s - 1) in s, by Horner in y = 2s - 1
+        big = _max_abs_on_interval(_polymul(_ENVELOPE_Y, p_y))
+        scale[k] = float(big)
+
+        def rounded(c):
+            return [float(_DIGITS.divide(_decimal(v), big)) for v in c]
+
+        p_s = [p_y[-1]]  # p_k(2s - 1) in s, by Horner in y = 2s - 1
         for c in p_y[-2::-1]:
-            p_s = _poly.polyadd(_poly.polymul(p_s, y_of_s), [c])
-        factor[k, : k + 1] = p_y
-        full[k, : k + 7] = _poly.polymul(_ENVELOPE, p_s)
+            p_s = _polymul(p_s, y_of_s)
+            p_s[0] += c
+        factor[k, : k + 1] = rounded(p_y)
+        full[k, : k + 7] = rounded(_polymul([Fraction(int(v)) for v in _ENVELOPE], p_s))
         # 3 v p + u dp/ds with v = -y, u = (1 - y^2) / 4, d/ds = 2 d/dy
-        term = _leg.legadd(-3.0 * _leg.legmulx(p_leg), 0.5 * _leg.legmul(one_minus_y2, _leg.legder(p_leg)))
-        slope[k, : len(term)] = term
+        term = [-3 * v for v in [Fraction(0)] + p_y]
+        for i, v in enumerate(_polymul([Fraction(1, 2), 0, Fraction(-1, 2)], _polyder(p_y))):
+            term[i] += v
+        slope[k, : len(term)] = rounded(term)
     for a in (scale, factor, full, slope):
         a.setflags(write=False)
     return Basis(scale, factor, full, slope)
@@ -356,34 +410,101 @@ def joint_state(traj: QuinticBasis, x, s, ops=np, phif=None):
     return phi, dphi, ddphi
 
 
-def _critical_points(h: np.ndarray, rel_tol: float = 1e-14) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Real parts, clipped to [-1, 1], of the roots of the Legendre series h (rows of shape (P, d+1)).
+def _horner_rows(coef, x):
+    """Value and derivative at x (P, K) of the power series in the rows of coef (P, d+1), d >= 1."""
+    d = coef.shape[1] - 1
+    dp, p = coef[:, d:], coef[:, d:] * x + coef[:, d - 1 : d]
+    for j in range(d - 2, -1, -1):
+        dp = dp * x + p
+        p = p * x + coef[:, j : j + 1]
+    return p, dp
 
-    Returns (row indices, roots of shape (rows, degree)) per effective degree;
-    trailing coefficients below ``rel_tol`` times the largest are dropped (they move
-    h by less than that on [-1, 1]). Complex roots contribute their real part,
-    which is harmless: any point of [-1, 1] is a point of the path.
-    """
-    size = np.abs(h).max(axis=1)
-    big = np.abs(h) > rel_tol * size[:, None]
-    degree = np.where(big.any(axis=1), h.shape[1] - 1 - np.argmax(big[:, ::-1], axis=1), 0)
+
+_NEWTON_STEPS = 60  # cap of the safeguarded Newton loop; it normally ends after 5-11 steps
+_ROOT_TOLERANCE = 1e-9  # in y: a last Newton step this small leaves ~1e-17 (quadratic convergence)
+
+
+def _bracketed_roots(coef, a, b):
+    """The root of each row's polynomial in every interval [a, b] (P, K) on which it is
+    monotone and changes sign, ``a`` where it does not change sign. Safeguarded Newton:
+    a Newton step where it stays in the bracket, else bisection, until its step moves
+    by no more than _ROOT_TOLERANCE (entry by entry, so that a root's bits do not depend
+    on the rest of the batch)."""
+    fa, fb = _horner_rows(coef, a)[0], _horner_rows(coef, b)[0]
+    change = ((fa <= 0.0) & (fb >= 0.0)) | ((fa >= 0.0) & (fb <= 0.0))
+    neg, pos = np.where(fa <= 0.0, a, b), np.where(fa <= 0.0, b, a)  # p(neg) <= 0 <= p(pos)
+    neg, pos = np.where(change, neg, a), np.where(change, pos, a)  # no root: an empty bracket at a
+    x = np.where(change, 0.5 * (a + b), a)
+    active = change
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(_NEWTON_STEPS):
+            if not active.any():
+                break
+            f, df = _horner_rows(coef, x)
+            neg, pos = np.where(f < 0.0, x, neg), np.where(f > 0.0, x, pos)
+            newton = x - f / df
+            step = np.where((newton - neg) * (newton - pos) <= 0.0, newton, 0.5 * (neg + pos))  # NaN: bisect
+            # each entry stops on its own: a root does not depend on the rest of the batch
+            x, active = np.where(active, step, x), active & (np.abs(step - x) > _ROOT_TOLERANCE)
+    return x
+
+
+def _quadratic_roots(c):
+    """(P, 2): the roots in (-1, 1) of c0 + c1 y + c2 y^2 (rows of c) where it changes
+    sign (two distinct real roots, or the root of a linear row), the others -1; the
+    stable formula, no cancellation."""
+    c0, c1, c2 = c[:, 0], c[:, 1], c[:, 2]
+    disc = c1 * c1 - 4.0 * c0 * c2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = -0.5 * (c1 + np.copysign(np.sqrt(disc), c1))
+        quad = (c2 != 0.0) & (disc > 0.0)
+        r1 = np.where(quad, q / c2, np.where(c2 == 0.0, -c0 / c1, np.nan))
+        r2 = np.where(quad, c0 / q, np.nan)
+    roots = np.stack([r1, r2], axis=1)
+    return np.where((roots > -1.0) & (roots < 1.0), roots, -1.0)
+
+
+def _sign_change_roots(coef: np.ndarray) -> np.ndarray:
+    """(P, d): every root in (-1, 1) at which the row's power series (P, d+1) changes
+    sign, the other entries -1.
+
+    From arithmetic alone, so the same bits on every CPU (an eigenvalue solver's
+    depend on its BLAS): the roots of each derivative, from the quadratic one
+    (closed form) up, cut [-1, 1] into intervals on which the next lower
+    derivative is monotone, so each holds at most one of its roots, found by a
+    safeguarded Newton iteration where the derivative changes sign at the ends.
+    A root of even multiplicity (no sign change) is not an extremum and may be
+    missed; so may a pair of roots closer than the iteration's tolerance, which
+    changes the extremum by less than rounding."""
+    P, d = coef.shape[0], coef.shape[1] - 1
+    coef = np.asarray(coef, float)
+    if d < 1:
+        return np.empty((P, 0))
+    if d == 1:
+        padded = np.concatenate([coef, np.zeros((P, 1))], axis=1)
+        return _quadratic_roots(padded)[:, :1]
+    levels = [coef]  # levels[j]: the j-th derivative, degree d - j
+    for _ in range(d - 2):
+        c = levels[-1]
+        levels.append(c[:, 1:] * np.arange(1.0, c.shape[1]))
+    roots = _quadratic_roots(levels[-1])
+    edge = np.ones((P, 1))
+    for j in range(d - 3, -1, -1):
+        ends = np.sort(np.concatenate([-edge, roots, edge], axis=1), axis=1)
+        roots = _bracketed_roots(levels[j], ends[:, :-1], ends[:, 1:])
+    return roots
+
+
+def _factor_rows(W: np.ndarray, factor: np.ndarray) -> list[np.ndarray]:
+    """The m factors r_j (P,) of R for weight rows W (P, m), summed in the order of
+    :func:`joint_factors` (so the path is the one :func:`joint_state` evaluates)."""
+    m = W.shape[1]
     out = []
-    for d in np.unique(degree):
-        if d < 1:
-            continue
-        rows = np.flatnonzero(degree == d)
-        c = h[rows, : d + 1]
-        # batched numpy.polynomial.legendre.legcompanion (scaled colleague matrix), rotated like legroots
-        scl = 1.0 / np.sqrt(2.0 * np.arange(d) + 1.0)
-        mat = np.zeros((d, d))
-        if d > 1:
-            off = np.arange(1, d) * scl[:-1] * scl[1:]
-            mat[np.arange(d - 1), np.arange(1, d)] = off
-            mat[np.arange(1, d), np.arange(d - 1)] = off
-        mats = np.broadcast_to(mat, (len(rows), d, d)).copy()
-        mats[:, :, -1] -= (c[:, :-1] / c[:, -1:]) * (scl / scl[-1]) * (d / (2.0 * d - 1.0))
-        roots = np.linalg.eigvals(mats[:, ::-1, ::-1])
-        out.append((rows, np.clip(np.real(roots), -1.0, 1.0)))
+    for j in range(m):
+        acc = float(factor[j, j]) * W[:, j]
+        for k in range(j + 2, m, 2):  # P_k has the parity of k
+            acc = acc + float(factor[k, j]) * W[:, k]
+        out.append(acc)
     return out
 
 
@@ -391,10 +512,11 @@ def joint_extrema(traj: QuinticBasis, x, samples: int = 257, phif=None) -> tuple
     """(min, max) of every joint angle along the path, each of shape (..., n), for x of shape (..., n m).
 
     Exact to rounding: the path is evaluated at ``samples`` equispaced s (end
-    points included) AND at every critical point, the roots in (0, 1) of
-    h(s) = (dphi/ds) / (s^2 (1-s)^2) (degree m, found as a Legendre series in
-    2s - 1 from its colleague matrix). An error dy in a critical point changes the
-    value there only by O(dy^2), so the extrema are good to ~1e-15 relative.
+    points included) AND at every critical point, the roots in (0, 1) where
+    h(s) = (dphi/ds) / (s^2 (1-s)^2) (degree m, a power series in y = 2s - 1)
+    changes sign (:func:`_sign_change_roots`). An error dy in a critical point
+    changes the value there only by O(dy^2), so the extrema are good to ~1e-15
+    relative. No BLAS or LAPACK: the same bits on every CPU.
     """
     W = traj.weights(x)
     shape = W.shape[:-2]
@@ -403,22 +525,18 @@ def joint_extrema(traj: QuinticBasis, x, samples: int = 257, phif=None) -> tuple
     end = np.broadcast_to(traj.phid if phif is None else np.asarray(phif, dtype=float), shape + (n,)).reshape(-1, n)
     start = np.broadcast_to(traj.phi0, end.shape)
     P = W.shape[0] * n
-    start, end = start.reshape(P, 1), end.reshape(P, 1)
-    r = (W @ traj.basis.factor).reshape(P, m)
-    factors = (start, end, [r[:, j : j + 1] for j in range(m)])
+    start, end, W = start.reshape(P, 1), end.reshape(P, 1), W.reshape(P, m)
+    factors = (start, end, [r[:, None] for r in _factor_rows(W, traj.basis.factor)])
 
     grid = np.linspace(0.0, 1.0, max(int(samples), 2))
     phi = state_from_factors(traj, factors, grid[None, :])[0]
     lo, hi = phi.min(axis=1), phi.max(axis=1)
 
-    h = W.reshape(P, m) @ traj.basis.slope  # Legendre series in y of 3 v R + u R'
+    h = fpmath.matmul(W, traj.basis.slope)  # power series in y of 3 v R + u R'
     h[:, 0] += 30.0 * (end - start)[:, 0]
-    for rows, y in _critical_points(h):
-        sub = (start[rows], end[rows], [c[rows] for c in factors[2]])
-        val = state_from_factors(traj, sub, (y + 1.0) / 2.0)[0]
-        lo[rows] = np.minimum(lo[rows], val.min(axis=1))
-        hi[rows] = np.maximum(hi[rows], val.max(axis=1))
-    return lo.reshape(shape + (n,)), hi.reshape(shape + (n,))
+    val = state_from_factors(traj, factors, (_sign_change_roots(h) + 1.0) / 2.0)[0]
+    return (np.minimum(lo, val.min(axis=1)).reshape(shape + (n,)),
+            np.maximum(hi, val.max(axis=1)).reshape(shape + (n,)))
 
 
 def limit_violation(traj: QuinticBasis, x, samples: int = 257, phif=None):

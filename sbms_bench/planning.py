@@ -27,7 +27,7 @@ from functools import cached_property
 
 import numpy as np
 
-from . import attitude, plans, spatial as sp
+from . import attitude, fpmath, plans, spatial as sp
 from .ik import UnreachableTarget, inverse_kinematics
 from .kernels import AttitudeKernel, RateKernel, RowMap, default_backend, ee_relative_function
 from .model import ee_relative, forward_kinematics, system_com_base
@@ -51,8 +51,8 @@ LIMIT_SAMPLES = 801
 
 
 def _per_ee(points: np.ndarray, rot: np.ndarray) -> np.ndarray:
-    """Rotate every 3-vector of a stacked (3k,) array."""
-    return np.concatenate([rot @ p for p in np.asarray(points, float).reshape(-1, 3)])
+    """Rotate every 3-vector of a stacked (3k,) array (without BLAS, whose bits depend on the CPU)."""
+    return fpmath.matvec(rot, np.asarray(points, float).reshape(-1, 3)).ravel()
 
 
 class PlanningProblem:
@@ -76,7 +76,7 @@ class PlanningProblem:
         if self.kind.needs_target:
             target = spec.ee_target if spec.ee_target is not None else self.ee_initial + spec.ee_displacement
             if spec.origin == "initial-base-com":
-                self.origin_offset = -(matrix(spec.q0) @ system_com_base(robot, spec.phi0))
+                self.origin_offset = -fpmath.matvec(matrix(spec.q0), system_com_base(robot, spec.phi0))
                 if spec.ee_target is not None:  # a displacement is relative already
                     target = spec.ee_target + np.tile(self.origin_offset, robot.n_ee)
             self.ee_target_requested = np.asarray(target, float)
@@ -163,7 +163,7 @@ class PlanningProblem:
         b = X[:, :k]
         if self.free:
             phif = X[:, k:]
-            psif = np.array(self.traj.final_parameters(list(phif.T), np)).T
+            psif = np.array(self.traj.final_parameters(list(phif.T), fpmath)).T
         else:
             phif = np.broadcast_to(self.phid, (X.shape[0], n))
             psif = np.broadcast_to(self.traj.fixed_final, (X.shape[0], n))
@@ -244,9 +244,13 @@ class PlanningProblem:
 
     def joint_peaks(self, b: np.ndarray, psif: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Peak |dphi/dt| and |d2phi/dt2| per row and joint, (pop, n) each, on
-        LIMIT_SAMPLES points refined by parabolas (the limits' check)."""
+        LIMIT_SAMPLES points refined by parabolas (the limits' check). The sine
+        family's trig is fpmath's arithmetic sin and cos (VECTORISED): the same bits on
+        every CPU at about numpy's cost, where libm element by element (fpmath.sin)
+        made paper-6dof-limited's evaluate of 64 rows 2.8x as slow (107 ms, not 39)."""
         s = np.linspace(0.0, 1.0, LIMIT_SAMPLES)
-        _, d1, d2 = self.traj.joint_state([c[:, None] for c in b.T], [c[:, None] for c in psif.T], s, np)
+        _, d1, d2 = self.traj.joint_state([c[:, None] for c in b.T], [c[:, None] for c in psif.T], s,
+                                          fpmath.VECTORISED)
         pop, n = b.shape[0], self.robot.n
         speed = plans.peak(np.abs(np.stack(np.broadcast_arrays(*d1), axis=1)).reshape(pop * n, -1))
         accel = plans.peak(np.abs(np.stack(np.broadcast_arrays(*d2), axis=1)).reshape(pop * n, -1))
@@ -277,7 +281,7 @@ class PlanningProblem:
             if spec.limited or "deviation" in kind.active_terms(spec):
                 raise ValueError(f"{self.name}: scoring needs the base's excursion along the path (limits or K_dev)")
             excursion = np.full(len(q), np.nan)
-        phi_end, _, _ = self.traj.joint_state(list(b.T), list(psif.T), 1.0, np)
+        phi_end, _, _ = self.traj.joint_state(list(b.T), list(psif.T), 1.0, fpmath)
         phi_end = np.array(phi_end).T
         ee = self.ee_position(q, phi_end)
         terms = {"attitude": distance(q, self.qd), "joints": np.linalg.norm(self.phid - phi_end, axis=1),
@@ -346,10 +350,10 @@ class PlanningProblem:
         omega = self.kernel(b, psif, attitude.nodes(self.scheme, steps))[:, 0, :]
         q = attitude.cumulative(self.scheme, self.spec.tf, omega, self.spec.q0, self.frame)[::per]
         s = np.linspace(0.0, 1.0, samples)
-        phi, dphi, _ = self.traj.joint_state(list(b[0]), list(psif[0]), s, np)
+        phi, dphi, _ = self.traj.joint_state(list(b[0]), list(psif[0]), s, fpmath)
         phi, dphi = np.array(phi).T, np.array(dphi).T
         w = self.kernel(b, psif, s)[:, 0, :].T
-        kin = forward_kinematics(self.robot, list(phi.T), np)
+        kin = forward_kinematics(self.robot, list(phi.T), fpmath)
         rot = to_matrix(tuple(q.T))
         base = -np.stack(sp.matvec(rot, kin.system_com), axis=-1)
         cols = {"t": s * self.spec.tf}

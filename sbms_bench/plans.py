@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import fpmath
 from .quaternion import angle_between
 
 SAMPLES = 2001  # time samples; each peak is refined by a parabola through its three samples
@@ -66,7 +67,7 @@ def from_samples(problem, frame, b: np.ndarray, psif: np.ndarray) -> dict:
     s = t / problem.spec.tf
 
     def rates(si):  # |dphi|, |ddphi| at normalised times si: (2n, len(si))
-        _, d1, d2 = problem.traj.joint_state(list(b), list(psif), si, np)
+        _, d1, d2 = problem.traj.joint_state(list(b), list(psif), si, fpmath)
         return np.abs(np.vstack([np.array(d1), np.array(d2)]))
 
     def base_rate(si):

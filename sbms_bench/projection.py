@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import fpmath
 from .ik import _cholesky_solve
 
 TOLERANCE = 1e-13  # rad: a projection ending with |r| at most this has converged
@@ -67,7 +68,7 @@ def rotation_vectors(q: np.ndarray, q0) -> np.ndarray:
     dw, v = dw * sign, v * sign[:, None]
     s = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1] + v[:, 2] * v[:, 2])
     # 2 atan2(s, w) / s, and its limit 2 / w where s is too small for the quotient to be exact
-    factor = np.where(s > 1e-8, 2.0 * np.arctan2(s, dw) / np.where(s > 0.0, s, 1.0), 2.0 / np.maximum(dw, 0.5))
+    factor = np.where(s > 1e-8, 2.0 * fpmath.arctan2(s, dw) / np.where(s > 0.0, s, 1.0), 2.0 / np.maximum(dw, 0.5))
     return v * factor[:, None]
 
 

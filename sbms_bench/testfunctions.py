@@ -1,9 +1,10 @@
 """Standard test landscapes with the problem API, for validating solvers.
 
 Each function is written once, backend-generic like :mod:`sbms_bench.spatial`:
-``fn(X, ops)`` with ``ops`` either numpy (X a batch, shape (pop, dim)) or
-casadi (X a symbolic row, shape (1, dim)). ``evaluate`` uses the numpy form,
-``casadi_objective`` the same code on a CasADi symbol.
+``fn(X, ops)`` with ``ops`` either :mod:`sbms_bench.fpmath` (X a batch, shape
+(pop, dim); numpy's own cos and exp depend on the CPU) or casadi (X a symbolic
+row, shape (1, dim)). ``evaluate`` uses the numeric form, ``casadi_objective``
+the same code on a CasADi symbol.
 """
 
 from __future__ import annotations
@@ -13,8 +14,10 @@ from functools import cached_property
 
 import numpy as np
 
+from . import fpmath
 
-VERSION = 1  # bump when a change here changes a value of evaluate()
+VERSION = 2  # bump when a change here changes a value of evaluate(); 2: fpmath's cos and exp (libm's bits
+# on every CPU; numpy's differed on AVX-512 machines)
 
 
 class TestFunction:
@@ -67,22 +70,22 @@ class TestFunction:
 
 def _row_sum(Y, ops):
     """Sum over the coordinates (the columns): (pop, dim) -> (pop,) or (1, dim) -> scalar."""
-    return np.sum(Y, axis=1) if ops is np else ops.sum2(Y)
+    return ops.sum2(Y) if hasattr(ops, "sum2") else np.sum(Y, axis=1)
 
 
-def sphere(X, ops=np):
+def sphere(X, ops=fpmath):
     return _row_sum(X * X, ops)
 
 
-def rosenbrock(X, ops=np):
+def rosenbrock(X, ops=fpmath):
     return _row_sum(100.0 * (X[:, 1:] - X[:, :-1] ** 2) ** 2 + (1.0 - X[:, :-1]) ** 2, ops)
 
 
-def rastrigin(X, ops=np):
+def rastrigin(X, ops=fpmath):
     return 10.0 * X.shape[1] + _row_sum(X * X - 10.0 * ops.cos(2.0 * math.pi * X), ops)
 
 
-def ackley(X, ops=np):
+def ackley(X, ops=fpmath):
     d = X.shape[1]
     return (-20.0 * ops.exp(-0.2 * ops.sqrt(_row_sum(X * X, ops) / d))
             - ops.exp(_row_sum(ops.cos(2.0 * math.pi * X), ops) / d) + 20.0 + math.e)

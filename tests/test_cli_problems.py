@@ -26,6 +26,8 @@ from sbms_bench.model import ee_relative, omega_map
 from sbms_bench.storage import Store
 from sbms_bench.urdf import load_urdf
 
+from sine_rounding import joint_start_bound, problem_end_bound
+
 PROBLEM_FILES = sorted((Path(__file__).resolve().parents[1] / "problems").glob("*.toml"))
 NAMES = [path.stem for path in PROBLEM_FILES]
 
@@ -114,8 +116,10 @@ def test_simulate_writes_the_columns_of_every_end_effector(name, tmp_path, capsy
     assert frame["t"].iloc[0] == 0.0 and frame["t"].iloc[-1] == pytest.approx(problem.spec.tf)
     phi = frame[[f"phi{i}" for i in range(1, n + 1)]].to_numpy()
     end = x[problem.dim_path:] if problem.free else problem.phid
-    np.testing.assert_allclose(phi[0], problem.spec.phi0, atol=1e-11)
-    np.testing.assert_allclose(phi[-1], end, atol=1e-11)
+    # the ends to rounding (tests/sine_rounding.py; the quintic family's bit for bit)
+    start = joint_start_bound(problem.traj, phi[0]) if problem.traj.inner_sine else np.zeros(n)
+    assert np.all(np.abs(phi[0] - problem.spec.phi0) <= start)
+    assert np.all(np.abs(phi[-1] - end) <= problem_end_bound(problem, x, phi[-1]))
     # 11 samples = 10 intervals divide evaluate's steps: the last row is evaluate's final state
     full = problem.evaluate_full(x)
     np.testing.assert_allclose(frame[["qw", "qx", "qy", "qz"]].iloc[-1], full["quaternion"][0], atol=1e-12)

@@ -31,6 +31,8 @@ from sbms_bench.problem_file import ProblemFileError
 from sbms_bench.problems import problem_dir
 from sbms_bench.tasks import TaskKind
 
+from sine_rounding import joint_end_bounds, joint_start_bound
+
 PROBLEMS = problem_dir()
 ROBOTS = PROBLEMS / "robots"
 B_QGA = np.array([-1.9319, -1.7996, -2.0789, 1.6905, 0.46052, -2.1949, 1.3569, -0.42342, 0.98057,
@@ -189,12 +191,18 @@ def test_objective_is_the_kinds_documented_definition(label, files):
     X = points(problem, 1, scale)
     out = problem.evaluate_full(X)
     assert out["feasible"].any(), "the sample points should include a feasible one"
+    b, psif, _ = problem.split(X)
     for row, x in enumerate(X):
         q, phi_end = out["quaternion"][row], out["phi_final"][row]
-        # the end of the joint path: phi_d (IK), phi_f (x) or phi_0
+        # the end of the joint path: phi_d (IK), phi_f (x) or phi_0; the quintic family's
+        # factored form ends there bit for bit, the sine family's phase to its rounding
         expected_end = {"reorient": problem.phid, "reorient-free": x[problem.dim_path:],
                         "reach-undisturbed": x[problem.dim_path:], "reorient-and-return": spec.phi0}[kind]
-        np.testing.assert_allclose(phi_end, expected_end, rtol=0, atol=1e-12)
+        if problem.traj.inner_sine:
+            tol = joint_end_bounds(problem.traj, b[row], psif[row], phi_end)[0]
+            np.testing.assert_array_less(np.abs(phi_end - expected_end), tol)
+        else:
+            np.testing.assert_array_equal(phi_end, expected_end)
         if problem.ee_target is not None:
             np.testing.assert_allclose(out["ee"][row], inertial_ee(problem, q, phi_end), rtol=0, atol=1e-12)
         unpenalised = out["objective"][row] - spec.penalty * out["violation"][row]
@@ -261,12 +269,13 @@ def test_reorient_and_return_closes_the_joint_loop_and_scores_the_attitude_only(
     assert problem.ee_target is None and np.array_equal(problem.phid, spec.phi0)
     X = points(problem, 3, 0.8)
     out = problem.evaluate_full(X)
-    # to rounding: the phase polynomial's terms cancel at t_f (~1e-12 rad for b near the box edge)
-    np.testing.assert_allclose(out["phi_final"], np.broadcast_to(spec.phi0, X.shape[:1] + spec.phi0.shape),
-                               rtol=0, atol=1e-11)
+    # to rounding: the phase polynomial's terms cancel at t_f (the bound of tests/sine_rounding.py)
+    b, psif, _ = problem.split(X)
+    bounds = np.array([joint_end_bounds(problem.traj, b[r], psif[r], out["phi_final"][r])[0] for r in range(len(X))])
+    np.testing.assert_array_less(np.abs(out["phi_final"] - spec.phi0), bounds)
     frame = problem.simulate(X[0], samples=11)
     phi = frame[[f"phi{i + 1}" for i in range(problem.robot.n)]].to_numpy()
-    np.testing.assert_allclose(phi[-1], spec.phi0, rtol=0, atol=1e-11)
+    np.testing.assert_array_less(np.abs(phi[-1] - spec.phi0), bounds[0])
     assert np.abs(phi - spec.phi0).max() > 0.1  # ... after leaving phi_0
     # the joints term is ~0, so the objective is |dQ| / K_Q to rounding
     for row in range(len(X)):
@@ -321,9 +330,13 @@ def test_boundary_conditions_hold_in_simulate(label, files):
             assert np.array_equal(phi[0], spec.phi0) and np.array_equal(phi[-1], end)
             assert not np.any(dphi[[0, -1]])
         else:
-            np.testing.assert_allclose(phi[0], spec.phi0, rtol=0, atol=1e-12)
-            np.testing.assert_allclose(phi[-1], end, rtol=0, atol=1e-12)
-            np.testing.assert_allclose(dphi[[0, -1]], 0.0, rtol=0, atol=1e-9)
+            # to rounding, bounded in tests/sine_rounding.py: at s = 0 psi is psi_0 exactly, the rate 0
+            b, psif, _ = problem.split(problem.check(x))
+            np.testing.assert_array_less(np.abs(phi[0] - spec.phi0), joint_start_bound(problem.traj, phi[0]))
+            assert not np.any(dphi[0])
+            angle, rate, _ = joint_end_bounds(problem.traj, b[0], psif[0], phi[-1])
+            np.testing.assert_array_less(np.abs(phi[-1] - end), angle)
+            np.testing.assert_array_less(np.abs(dphi[-1]), rate)
         assert np.abs(dphi).max() > 1e-3  # the joints do move in between
 
 

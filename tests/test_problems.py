@@ -10,6 +10,8 @@ from sbms_bench.quaternion import matrix
 from sbms_bench.model import ee_relative
 from sbms_bench.symbolic import numeric_check
 
+from sine_rounding import problem_end_bound
+
 B_GA = np.array([0.448, 1.973, 2.309, -1.274, 2.327, 1.887, -0.215, 0.855, 0.786, 0.518, -1.888, 0.714]) * 1e-4
 
 
@@ -43,8 +45,10 @@ def test_paper_problem_api_shapes(paper):
 
 def test_paper_b_vectors_are_evaluated_in_paper_units_and_order(paper):
     full = paper.evaluate_full(B_GA)
-    # the joint path ends exactly at phi_d, so eq. 14's second term vanishes
-    np.testing.assert_allclose(full["phi_final"][0], paper.phid, atol=1e-12)
+    # the joint path ends at phi_d (to the rounding bounded in tests/sine_rounding.py), so eq. 14's
+    # second term vanishes
+    np.testing.assert_array_less(np.abs(full["phi_final"][0] - paper.phid),
+                                 problem_end_bound(paper, B_GA, full["phi_final"][0]))
     dq = min(np.linalg.norm(full["quaternion"][0] - paper.spec.qd), np.linalg.norm(full["quaternion"][0] + paper.spec.qd))
     assert full["objective"][0] == pytest.approx(dq / paper.spec.K_Q, rel=1e-9)
     # swapping b_17 and b_16 is a different trajectory

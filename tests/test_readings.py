@@ -20,6 +20,8 @@ from sbms_bench.problem_file import READINGS, ProblemFileError, load_robot
 from sbms_bench.problems import problem_dir
 from sbms_bench.quaternion import angle_between, conj
 
+from sine_rounding import problem_end_bound
+
 ROBOTS = problem_dir() / "robots"
 B_GA = np.array([0.448, 1.973, 2.309, -1.274, 2.327, 1.887, -0.215, 0.855, 0.786, 0.518, -1.888, 0.714]) * 1e-4
 B_QGA = np.array([-1.9319, -1.7996, -2.0789, 1.6905, 0.46052, -2.1949, 1.3569, -0.42342, 0.98057,
@@ -185,8 +187,9 @@ def test_asin_branches():
     np.testing.assert_allclose(initial.traj.psi0, np.pi - principal.traj.psi0, atol=0)
     # the joints still start at phi_0 and end at phi_d, at rest
     for p in (final, initial):
-        out = p.evaluate_full(B_QGA)
-        np.testing.assert_allclose(out["phi_final"][0], p.phid, atol=1e-12)
+        out = p.evaluate_full(B_QGA)  # to rounding: tests/sine_rounding.py
+        np.testing.assert_array_less(np.abs(out["phi_final"][0] - p.phid),
+                                     problem_end_bound(p, B_QGA, out["phi_final"][0]))
     # pi - asin at both ends with phi_0 = c is the principal path of -b
     both = problem(asin_branch="other")
     X = np.vstack([B_GA, B_QGA])

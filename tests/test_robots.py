@@ -47,6 +47,8 @@ from sbms_bench.problems import problem_dir
 from sbms_bench.quaternion import matrix, qmul
 from sbms_bench.urdf import load_urdf, to_urdf
 
+from sine_rounding import joint_end_bounds
+
 ROBOTS_DIR = problem_dir() / "robots"
 ROBOT_FILES = sorted([*ROBOTS_DIR.glob("*.toml"), *ROBOTS_DIR.glob("*.urdf")], key=lambda p: p.name)
 PLANAR_3R = ROBOTS_DIR / "planar-3r.toml"
@@ -234,7 +236,9 @@ def test_initial_pose_is_inside_limits_and_regular(path, cases):
     # the motion is moderate but real: joints move by 0.01-1.5 rad
     phi = case.frame[[f"phi{i + 1}" for i in range(robot.n)]].to_numpy()
     assert 0.01 < np.abs(phi - phi0).max() < 1.5
-    np.testing.assert_allclose(phi[-1], case.phid, rtol=0, atol=1e-12)  # the path ends at phi_d
+    b, psif, _ = case.problem.split(case.problem.check(case.x))  # the path ends at phi_d, to rounding
+    np.testing.assert_array_less(np.abs(phi[-1] - case.phid), joint_end_bounds(case.problem.traj, b[0], psif[0],
+                                                                                phi[-1])[0])
     np.testing.assert_array_equal(case.problem.phid, case.phid)
 
 
@@ -481,10 +485,15 @@ def test_planar_3r_base_turns_about_z_as_the_2d_formula_says(cases):
     phis = frame[[f"phi{i + 1}" for i in range(n)]].to_numpy()
     dphis = frame[[f"dphi{i + 1}" for i in range(n)]].to_numpy()
     wz = np.array([_planar_rate(model, p, d) for p, d in zip(phis, dphis)])
-    np.testing.assert_allclose(frame["wz"].to_numpy(), wz, rtol=1e-12, atol=1e-14 * np.abs(wz).max())
-    # the yaw is the integral of the 2-D rate (adaptive quadrature on the exact joint path)
+    # At t_f the rates are 0 only to rounding (the phase's terms cancel, tests/sine_rounding.py), and
+    # the kernel and the frame round that residual each in its own order: wz there is A(phi_d)
+    # dphi with |dphi_i| up to that bound on either side.
     problem = case.problem
     b, psif, _ = problem.split(problem.check(case.x))
+    residual = joint_end_bounds(problem.traj, b[0], psif[0], phis[-1])[1]
+    end = 2.0 * np.abs(omega_map(robot, phis[-1])[2]) @ residual
+    np.testing.assert_allclose(frame["wz"].to_numpy(), wz, rtol=1e-12, atol=1e-14 * np.abs(wz).max() + end)
+    # the yaw is the integral of the 2-D rate (adaptive quadrature on the exact joint path)
 
     def rate(t):
         phi, dphi, _ = problem.traj.joint_state(list(b[0]), list(psif[0]), t / TF, np)

@@ -37,8 +37,12 @@ from .quaternion import angle_between, distance, matrix, to_matrix
 
 # Bump when a change to the model, trajectory, kernels or scoring changes objective
 # values: stored runs of the old code then count as stale and are recomputed.
-EVALUATION_VERSION = 3  # 2: instance data are kernel arguments (rounding of q moved by ~1e-13); 3: the
-# vectorised kernel anchors its trig at the last phase reached, not a second phase block (~1e-15)
+EVALUATION_VERSION = 4  # 2: instance data are kernel arguments (rounding of q moved by ~1e-13); 3: the
+# vectorised kernel anchors its trig at the last phase reached, not a second phase block (~1e-15); 4: the
+# same bits on every x86-64 CPU (issue 21): fpmath's libm trig where numpy's took SVML paths on AVX-512
+# machines, no BLAS/LAPACK (the sine family's exact boundary coefficients, the quintic basis exactly
+# rounded and its critical points by arithmetic, the Magnus interpolation weights exact), the limits'
+# joint-rate grid by fpmath's arithmetic sin and cos (~1e-16); the kernel work of issue 21 shares this bump
 # What derivatives cost, in evaluations (Budget.prices, charged to solvers that use
 # them): the work ratio within one implementation, measured on paper-6dof by
 # benchmarks/bench_gradient.py (docs/performance.md, "Value and gradient"). A value

@@ -120,10 +120,8 @@ _S = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579
       2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
 _C = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
       -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
-
-
 _REDUCTION_LIMIT = 2.0**20 * math.pi / 2  # |x| beyond this: libm (k * _PIO2_1 is no longer exact)
-_CHUNK = 16384  # elements per pass: the ~25 temporaries stay in the cache
+_CHUNK = 16384  # elements per pass: the temporaries stay in the cache
 
 
 def _sincos_kernel(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -149,9 +147,9 @@ def sincos_arithmetic(x) -> tuple[np.ndarray, np.ndarray]:
     for |x| < 2^20 pi/2 = 1.6e6; larger |x|, NaN and inf go to libm), then fdlibm's
     kernel polynomials of r and the quadrant k mod 4. Error: at most 1 ulp of the
     result against libm on |x| < 1e3, 2 ulp up to 1e6 (measured on 2e5 uniform
-    samples each; ~85 % of the values are libm's to the bit). Cost about that of
-    numpy's np.sin and np.cos together (~35 array operations, in cache-sized
-    chunks), an eighth of libm element by element (:func:`sincos`)."""
+    samples each; 80-90 % of the values are libm's to the bit). Cost: ~35 array
+    operations in cache-sized chunks, 1-1.4x numpy's np.sin and np.cos together on
+    3e5 elements, a fifth of libm element by element (:func:`sincos`)."""
     x = np.asarray(x, dtype=float)
     flat = x.ravel()
     sine, cosine = np.empty_like(flat), np.empty_like(flat)

@@ -153,5 +153,8 @@ def probe(planted_only: bool = False) -> dict:
 
 if __name__ == "__main__":
     if "--perturb" in sys.argv:
+        # numba registers numpy's ufuncs when its CPU target starts (planting compiles kernels):
+        # before they are swapped for the perturbed functions
+        import numba.np.npyimpl  # noqa: F401
         perturb(sys.argv[sys.argv.index("--perturb") + 1], codegen="--codegen" in sys.argv)
     json.dump(probe(planted_only="--planted" in sys.argv), sys.stdout, indent=0, sort_keys=True)

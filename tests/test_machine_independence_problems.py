@@ -27,7 +27,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 
 import machine_probe
 
@@ -48,10 +47,10 @@ def test_problem_definitions_do_not_depend_on_the_cpu():
     assert not differ, f"{len(differ)} of {len(here)} values differ on another CPU's numpy and BLAS: {differ}"
 
 
-@pytest.mark.xfail(strict=True, reason="sbms_bench.codegen.numpy_function, the numpy back end's rate kernel that plants "
-                   "the instances, calls numpy's sin and cos; the fix is its namespace {'_np': fpmath.NUMPY} (then "
-                   "drop this marker and the probe's exemption of codegen)")
-def test_planted_instances_do_not_depend_on_the_cpu_through_the_numpy_kernel():
+def test_planted_instances_do_not_depend_on_the_cpu_with_the_numpy_kernel_perturbed_too():
+    # planting simulates on the numba back end: the numpy back end's generated kernel (codegen), which
+    # still calls numpy's sin and cos (docs/conventions.md), plays no part
+
     other = subprocess.run([sys.executable, str(Path(machine_probe.__file__)), "--planted", "--perturb", "up",
                             "--codegen"], capture_output=True, text=True, timeout=300, env={**os.environ, **ENVIRONMENT})
     assert other.returncode == 0, other.stderr

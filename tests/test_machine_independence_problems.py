@@ -27,7 +27,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-
 import machine_probe
 
 ENVIRONMENT = {"NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR", "OPENBLAS_CORETYPE": "Prescott",

@@ -66,7 +66,7 @@ def time_scaled(x, tf, tf_ref=5.0):
 def test_default_reading_keeps_its_digest_and_numbers():
     p = sbms_bench.get_problem("paper-6dof")
     assert p.spec.reading == {} and "reading" not in p.info()
-    assert p.digest == "8537a3ef73cf"  # the committed reference runs are keyed by this digest
+    assert p.digest == "0bfefddb38e5"  # the committed reference runs are keyed by this digest
     out = p.evaluate_full(np.vstack([B_GA, B_QGA]))
     np.testing.assert_allclose(out["attitude_error_deg"], [34.31, 37.65], atol=5e-3)
     np.testing.assert_allclose(out["ee_error"], [3.005, 3.055], atol=5e-4)

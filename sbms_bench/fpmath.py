@@ -33,7 +33,7 @@ from types import SimpleNamespace
 import numpy as np
 
 __all__ = ["sin", "cos", "tan", "arcsin", "arccos", "arctan", "arctan2", "exp", "log", "power", "hypot", "tanh",
-           "asin", "sqrt", "sincos", "sincos_arithmetic", "VECTORISED", "NUMPY", "norm", "dot", "matvec", "matmul"]
+           "asin", "sqrt", "sincos", "sincos_arithmetic", "VECTORISED", "norm", "dot", "matvec", "matmul"]
 
 
 def _guard(fn, edge):
@@ -165,18 +165,6 @@ def sincos_arithmetic(x) -> tuple[np.ndarray, np.ndarray]:
 VECTORISED = SimpleNamespace(
     sin=lambda x: sincos_arithmetic(x)[0], cos=lambda x: sincos_arithmetic(x)[1], sincos=sincos_arithmetic,
     sqrt=np.sqrt, __doc__="ops with sin and cos by :func:`sincos_arithmetic` (use its sincos: one reduction)")
-
-
-class _Numpy:
-    """numpy, but with this module's transcendental functions."""
-
-    def __getattr__(self, name):
-        return getattr(np, name)
-
-
-NUMPY = _Numpy()  # the namespace for generated numpy code that calls _np.sin (...): sbms_bench.codegen's
-for _name in ("sin", "cos", "tan", "arcsin", "arccos", "arctan", "arctan2", "exp", "log", "power", "hypot", "tanh"):
-    setattr(NUMPY, _name, globals()[_name])
 
 
 def dot(a, b) -> np.ndarray:

@@ -319,6 +319,7 @@ def _suite_series(suite: str) -> list[str]:
     return [f"{e['name']}-d{d}" for e in data["problems"] for d in e["dims"]]
 
 
+@pytest.mark.slow  # plants all 810 instances
 @pytest.mark.parametrize("series", _suite_series("sbms.toml"))
 def test_every_shipped_instance_is_a_planted_optimum(series):
     """All 15 instances of every series of the shipped suite: the witness is inside the box,

@@ -33,6 +33,8 @@ import sys
 
 import pytest
 
+pytestmark = pytest.mark.slow  # every solver run in three subprocesses
+
 # label: (problem, solver, hyperparameters, polish): the seven built-in solvers, variants that take
 # other code paths, and (KNOWN) what is known to stay machine-dependent
 SOLVERS = {"qga": ("sphere", "qga", {}, 0), "qga-random-init": ("sphere", "qga", {"init": "random"}, 0),

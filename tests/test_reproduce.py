@@ -10,6 +10,8 @@ from sbms_bench.cli import main
 from sbms_bench.reproduce import default_folder, paper_suite, reproduce, verdict
 from sbms_bench.storage import load_sweep
 
+pytestmark = pytest.mark.slow  # end to end: reproductions on a tiny budget
+
 FIGURES = ["fig5_convergence_ga", "fig6_convergence_qga", "ecdf_paper-6dof", "boxplot_paper-6dof",
            "fig7_joint_angles", "fig8_base_attitude_error", "fig9_base_position", "fig10_ee_position",
            "fig11_ee_distance", "robot_3d", "ecdf_paper-6dof-reachable", "boxplot_paper-6dof-reachable",

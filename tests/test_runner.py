@@ -124,6 +124,7 @@ def test_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path):
     assert (row["failed"] == 2).all() and (row["runs"] == 2).all()
 
 
+@pytest.mark.slow
 def test_sweep_survives_kill_9_and_resumes_to_identical_tables(tmp_path):
     path = write_suite(tmp_path, name="k", seeds=6, budget=150000, pop=50)
     out = tmp_path / "killed"
@@ -149,6 +150,7 @@ def test_sweep_survives_kill_9_and_resumes_to_identical_tables(tmp_path):
     assert not list(out.rglob(".*.tmp"))
 
 
+@pytest.mark.slow
 def test_dask_cluster_on_loopback_survives_a_dead_worker(tmp_path):
     path = write_suite(tmp_path, name="d", seeds=6, budget=30000, pop=50)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",

@@ -61,7 +61,7 @@ def _test_function(name: str, frozen: tuple):
     return testfunctions.make(name, **options)
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=1024)  # the whole shipped suite (810 instances): each is planted once per process
 def _instance(name: str, frozen: tuple):
     from .instances import PAPER, planted
 

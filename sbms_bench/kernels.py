@@ -476,6 +476,23 @@ class _Parts:
         return lines
 
 
+_SOURCES: dict[tuple, str] = {}
+
+
+def cached_source(generator, robot: Robot, traj, scheme: str, frame: str = "base") -> str:
+    """``generator(robot, traj, scheme, frame)`` (lane_source, fused_source), generated
+    once per robot, family (``traj.kernel_key()``: what the source depends on),
+    scheme and frame: every instance of a robot and family shares it, and tracing the
+    model for it costs 0.1-0.3 s. A family without ``kernel_key`` is generated each time."""
+    key_of = getattr(traj, "kernel_key", None)
+    if key_of is None:
+        return generator(robot, traj, scheme, frame)
+    key = (generator.__name__, robot, key_of(), scheme, frame)
+    if key not in _SOURCES:
+        _SOURCES[key] = generator(robot, traj, scheme, frame)
+    return _SOURCES[key]
+
+
 def fused_source(robot: Robot, traj, scheme: str, frame: str = "base") -> str:
     """Numba kernel (B, PSIF, S, P, q0, out, coarse, closest): the final base
     quaternion of every individual, that of the error estimate's double steps
@@ -716,7 +733,8 @@ class AttitudeKernel:
         self._factor = richardson_factor(scheme)
         # ``like``: the same task at another step count, whose kernels serve this one too
         # (generating a kernel's source traces the model: ~0.1-0.3 s)
-        self._compiled = like._compiled if like is not None else {"lane": _load_numba(lane_source(*self._task))}
+        self._compiled = like._compiled if like is not None else {"lane": _load_numba(cached_source(lane_source,
+                                                                                             *self._task))}
         self._kernel = self._compiled["lane"]
         self.fallback_rows = 0  # rows redone by the scalar kernel so far
 
@@ -736,7 +754,7 @@ class AttitudeKernel:
         redo = np.flatnonzero(~(largest <= TAYLOR_LIMIT))  # NaN too
         if redo.size:
             if "scalar" not in self._compiled:
-                self._compiled["scalar"] = _load_numba(fused_source(*self._task))
+                self._compiled["scalar"] = _load_numba(cached_source(fused_source, *self._task))
             part, part_coarse, part_closest = np.empty((redo.size, 4)), np.empty((redo.size, 4)), np.empty(redo.size)
             self._compiled["scalar"](np.ascontiguousarray(b[redo]), np.ascontiguousarray(psif[redo]), self.nodes, self.parameters,
                          q0, part, part_coarse, part_closest)

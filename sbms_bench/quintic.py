@@ -250,6 +250,12 @@ class QuinticBasis:
     def joint_state(self, x, final, s, ops):
         return joint_state(self, x, s, ops, phif=final)
 
+    def kernel_key(self) -> tuple:
+        """What the compiled kernels' source depends on besides the robot: the number of
+        shape terms (the basis is a constant of the code); t_f, phi_0 and phi_f are kernel
+        arguments (kernel_parameters, the final-configuration input), so instances share it."""
+        return ("quintic-basis", self.m)
+
     def kernel_parameters(self) -> list[float]:
         """What an instance gives the compiled kernel at run time: 1/t_f and phi_0."""
         return [1.0 / self.tf] + [float(p) for p in self.phi0]

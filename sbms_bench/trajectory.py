@@ -99,6 +99,12 @@ class SinePolynomial:
     def joint_state(self, x, final, s, ops):
         return joint_state(self, x, final, s, ops)
 
+    def kernel_key(self) -> tuple:
+        """What the compiled kernels' source depends on besides the robot: the joint
+        limits (amplitude and centre are constants of the code); t_f, psi_0 and psi_f
+        are kernel arguments (kernel_parameters, the PSIF input), so instances share it."""
+        return ("sine-polynomial", self.lower.tobytes(), self.upper.tobytes())
+
     def kernel_parameters(self) -> list[float]:
         """What an instance gives the compiled kernel at run time (so that the
         instances of one robot share a kernel): 1/t_f, t_f^6, t_f^7 and psi_0."""

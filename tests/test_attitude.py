@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+import sbms_bench
 from sbms_bench import attitude, reference
 from sbms_bench.planning import PlanningProblem
 from sbms_bench.quaternion import angle_between
@@ -250,3 +251,22 @@ def test_single_assignment_keeps_the_meaning_of_straight_line_code():
     targets = [line.split(" = ")[0] for line in renamed if not line.startswith("Z[")]
     names = [t for line in targets for t in line.split(", ")]
     assert len(names) == len(set(names))
+
+
+def test_the_kernel_source_cache_key_holds_what_the_source_depends_on(paper):
+    """Problems of one robot and family share a generated kernel source (kernels.cached_source)
+    only where generating it afresh gives the same text; other limits or shape counts do not."""
+    from sbms_bench.kernels import fused_source, lane_source
+
+    same = [paper, sbms_bench.get_problem("paper-6dof", tf=7.0, phi0_deg=[10, 20, 30, 40, 50, 60]),
+            sbms_bench.get_problem("paper-6dof-free")]
+    quintic = [sbms_bench.get_problem("paper-6dof-quintic"), sbms_bench.get_problem("paper-6dof-quintic", tf=6.5)]
+    for group in (same, quintic):
+        keys = {(p.robot, p.traj.kernel_key()) for p in group}
+        assert len(keys) == 1
+        for generate in (lane_source, fused_source):
+            assert len({generate(p.robot, p.traj, p.scheme) for p in group}) == 1
+    other_m = sbms_bench.get_problem("paper-6dof-quintic", dim=24)
+    assert other_m.traj.kernel_key() != quintic[0].traj.kernel_key()
+    assert lane_source(other_m.robot, other_m.traj, other_m.scheme) != lane_source(
+        quintic[0].robot, quintic[0].traj, quintic[0].scheme)

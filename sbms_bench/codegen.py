@@ -125,7 +125,8 @@ def scalar_block(fn: ca.Function, inputs: list[list[str]], outputs: list[list[st
     operations fuse is decided here, from the expression, not by LLVM for the
     CPU at hand, and the bits are the same on every target and in every SIMD
     lane."""
-    program = [(fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)) for k in range(fn.n_instructions())]
+    program = [(fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k))
+               for k in range(fn.n_instructions())]
     # the instruction whose value each operand reads (CasADi reuses work slots)
     producer: dict[int, int] = {}
     reads: list[list[int]] = []
@@ -179,10 +180,8 @@ def scalar_block(fn: ca.Function, inputs: list[list[str]], outputs: list[list[st
             lines.append(f"{w} = " + _SCALAR_OVERRIDES[op].format(*args))
         elif op in _BINARY:
             lines.append(f"{w} = " + _BINARY[op].format(*args))
-        elif op in _UNARY:
-            lines.append(f"{w} = " + _UNARY[op].format(*args))
         else:
-            raise ValueError(f"CasADi operation {op} has no scalar translation")
+            lines.append(f"{w} = " + _UNARY[op].format(*args))
     # every output nonzero must be assigned even if CasADi found it structurally zero
     assigned = {line.split(" = ")[0] for line in lines}
     lines += [f"{name} = 0.0" for row in outputs for name in row if name not in assigned]
@@ -191,9 +190,7 @@ def scalar_block(fn: ca.Function, inputs: list[list[str]], outputs: list[list[st
 
 def _arity(op: int) -> int:
     """Operands an instruction reads from work slots."""
-    if op in _BINARY or op in (ca.OP_AND, ca.OP_OR, ca.OP_IF_ELSE_ZERO):
-        return 2
-    return 1
+    return 2 if op in _BINARY else 1
 
 
 def _to_math(src: str) -> str:
